@@ -1,0 +1,44 @@
+# Quick start: `make demo` and `make test`. Each sets up what it needs:
+# the Debian packages povray and libosmesa6 (when missing) and a virtual
+# environment in .venv with this package installed in editable mode.
+
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+DEB_PACKAGES := povray libosmesa6
+
+.PHONY: demo test setup sysdeps bench clean
+
+setup: sysdeps $(STAMP)
+
+# Install the Debian packages that are missing (root or sudo needed once).
+sysdeps:
+	@need=""; \
+	command -v povray >/dev/null 2>&1 || need="$$need povray"; \
+	( ldconfig -p 2>/dev/null | grep -q 'libOSMesa\.so' ) || need="$$need libosmesa6"; \
+	if [ -n "$$need" ]; then \
+	  echo "Installing Debian packages:$$need"; \
+	  SUDO=""; [ "$$(id -u)" -eq 0 ] || SUDO="sudo"; \
+	  $$SUDO apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$need >/dev/null && \
+	  echo "Installed:$$need"; \
+	fi
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+demo: setup
+	$(BIN)/python gallery/demo.py
+
+test: setup
+	$(BIN)/python -m pytest -q
+
+bench: setup
+	for f in benchmarks/*.py; do $(BIN)/python $$f || exit 1; done
+
+clean:
+	rm -rf gallery/out runs

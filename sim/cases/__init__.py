@@ -1,0 +1,37 @@
+"""Registry of cases, chosen by name; each module is imported on first use.
+
+A case module defines ``Config`` (a :class:`sim.config.Config` subclass that
+extends :class:`sim.mps.SolverConfig` with its geometry) and
+``build(cfg) -> CaseSetup``.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from ..errors import UserError
+
+CASES = {
+    "hydrostatic": "sim.cases.hydrostatic",
+    "dam_break": "sim.cases.dam_break",
+    "falling_water": "sim.cases.falling_water",
+}
+
+
+def get_case(name: str):
+    """The case module for ``name``; unknown names are a :class:`UserError`."""
+    if name not in CASES:
+        raise UserError(f"Unknown case '{name}'; choose one of {', '.join(sorted(CASES))}.")
+    try:
+        return importlib.import_module(CASES[name])
+    except ModuleNotFoundError as exc:
+        if exc.name == CASES[name]:
+            raise UserError(f"Case '{name}' is not available in this version of the toolkit.") from None
+        raise
+
+
+def params_text(name: str) -> str:
+    from ..config import format_params
+
+    mod = get_case(name)
+    return format_params(mod.Config, title=f"Parameters of case '{name}' (name, default, unit, meaning):")

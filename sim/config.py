@@ -1,0 +1,205 @@
+"""Configuration: frozen, keyword-only dataclasses with SI defaults.
+
+Every parameter is declared with :func:`param`, which records its unit, a
+one-line description and its allowed range in the field metadata. The same
+metadata drives validation (``__post_init__`` of :class:`Config`), the
+``python -m sim params CASE`` listing and the parsing of ``--set NAME=VALUE``.
+Configuration files are TOML, read with the standard library; nothing in them
+is executed. Unknown names are an error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from .errors import UserError
+
+
+def param(default: Any, unit: str = "", doc: str = "", *, min: float | None = None,
+          max: float | None = None, min_exclusive: bool = False,
+          choices: Iterable[str] | None = None):
+    """Declare a configuration field with its unit, description and range.
+
+    Parameters
+    ----------
+    default : the SI default.
+    unit : unit string shown by ``params`` ("m", "s", "Pa", "" for none).
+    doc : one-line description.
+    min, max : allowed range (inclusive unless ``min_exclusive``).
+    choices : allowed names for a string parameter.
+    """
+    meta = {"unit": unit, "doc": doc, "min": min, "max": max,
+            "min_exclusive": min_exclusive,
+            "choices": tuple(choices) if choices is not None else None}
+    return dataclasses.field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Config:
+    """Base of every configuration: validates ranges and choices on creation."""
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            meta = f.metadata
+            if not meta:
+                continue
+            if meta.get("choices") is not None and value not in meta["choices"]:
+                raise UserError(
+                    f"Parameter '{f.name}' must be one of {', '.join(meta['choices'])}, "
+                    f"not '{value}'.")
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                continue
+            if not math.isfinite(value):
+                raise UserError(f"Parameter '{f.name}' must be a finite number, not {value}.")
+            lo, hi = meta.get("min"), meta.get("max")
+            if lo is not None:
+                bad = value <= lo if meta.get("min_exclusive") else value < lo
+                if bad:
+                    rel = ">" if meta.get("min_exclusive") else ">="
+                    raise UserError(f"Parameter '{f.name}' must be {rel} {lo}, not {value}; "
+                                    f"set it with --set {f.name}=VALUE.")
+            if hi is not None and value > hi:
+                raise UserError(f"Parameter '{f.name}' must be <= {hi}, not {value}; "
+                                f"set it with --set {f.name}=VALUE.")
+
+    # -- helpers -----------------------------------------------------------
+    @classmethod
+    def names(cls) -> list[str]:
+        return [f.name for f in fields(cls)]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def _field_type(cls, name: str):
+    for f in fields(cls):
+        if f.name == name:
+            t = f.type if not isinstance(f.type, str) else f.type
+            return t, f
+    raise KeyError(name)
+
+
+def _coerce(cls, name: str, raw: Any) -> Any:
+    """Turn a raw value (a string from --set, or a TOML value) into the field's type."""
+    _, f = _field_type(cls, name)
+    default = f.default
+    tname = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+    kind = type(default) if default is not dataclasses.MISSING and default is not None else None
+    if kind is None:
+        kind = {"float": float, "int": int, "bool": bool, "str": str}.get(tname.split("|")[0].strip(), str)
+    try:
+        if kind is bool:
+            if isinstance(raw, bool):
+                return raw
+            s = str(raw).strip().lower()
+            if s in ("1", "true", "yes", "on"):
+                return True
+            if s in ("0", "false", "no", "off"):
+                return False
+            raise ValueError
+        if kind is int:
+            if isinstance(raw, bool):
+                raise ValueError
+            if isinstance(raw, float):
+                if not raw.is_integer():
+                    raise ValueError
+                return int(raw)
+            return int(str(raw).strip())
+        if kind is float:
+            if isinstance(raw, bool):
+                raise ValueError
+            return float(raw) if not isinstance(raw, str) else float(raw.strip())
+        return str(raw)
+    except (TypeError, ValueError):
+        what = {bool: "true or false", int: "a whole number", float: "a number"}.get(kind, "a value")
+        raise UserError(f"Parameter '{name}' must be {what}, not '{raw}'.") from None
+
+
+def build_config(cls, overrides: Mapping[str, Any] | None = None, *, context: str = ""):
+    """Create ``cls`` from raw overrides, rejecting unknown names.
+
+    Parameters
+    ----------
+    cls : a :class:`Config` subclass.
+    overrides : name -> raw value (string or TOML value).
+    context : words naming what is configured, for error messages
+        (e.g. ``"case 'dam_break'"``).
+    """
+    overrides = dict(overrides or {})
+    known = set(cls.names())
+    for name in overrides:
+        if name not in known:
+            hint = f" for {context}" if context else ""
+            raise UserError(f"Unknown parameter '{name}'{hint}; "
+                            f"list the parameters with `python -m sim params`.")
+    values = {k: _coerce(cls, k, v) for k, v in overrides.items()}
+    return cls(**values)
+
+
+def parse_sets(items: Iterable[str] | None) -> dict[str, str]:
+    """Parse ``--set NAME=VALUE`` items into a dict (later items win)."""
+    out: dict[str, str] = {}
+    for item in items or ():
+        if "=" not in item:
+            raise UserError(f"'--set {item}' is not of the form NAME=VALUE; "
+                            f"write for example --set d=0.01.")
+        k, v = item.split("=", 1)
+        k = k.strip()
+        if not k:
+            raise UserError(f"'--set {item}' has no parameter name before '='.")
+        out[k] = v.strip()
+    return out
+
+
+def load_toml(path: str | Path | None) -> dict[str, Any]:
+    """Read a flat TOML file of parameters (a ``[params]`` table is also accepted)."""
+    if path is None:
+        return {}
+    p = Path(path)
+    if not p.is_file():
+        raise UserError(f"Configuration file '{p}' does not exist; check the path given to --config.")
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"Configuration file '{p}' is not valid TOML ({exc}); fix the file.") from None
+    if "params" in data and isinstance(data["params"], dict):
+        data = {**{k: v for k, v in data.items() if k != "params"}, **data["params"]}
+    flat = {k: v for k, v in data.items() if not isinstance(v, dict)}
+    return flat
+
+
+def resolve(cls, config_file=None, sets=None, *, context: str = ""):
+    """Defaults, then the TOML file, then ``--set`` items: the resolved config."""
+    raw = load_toml(config_file)
+    raw.update(parse_sets(sets))
+    return build_config(cls, raw, context=context)
+
+
+def describe(cls) -> list[tuple[str, Any, str, str]]:
+    """(name, default, unit, doc) of every parameter, for ``params``."""
+    rows = []
+    for f in fields(cls):
+        rows.append((f.name, f.default, f.metadata.get("unit", ""), f.metadata.get("doc", "")))
+    return rows
+
+
+def format_params(cls, title: str = "") -> str:
+    rows = describe(cls)
+    w = max(len(r[0]) for r in rows)
+    wd = max(len(repr(r[1])) for r in rows)
+    lines = [title] if title else []
+    for name, default, unit, doc in rows:
+        lines.append(f"  {name:<{w}}  {default!r:<{wd}}  {unit:<8} {doc}")
+    return "\n".join(lines)
+
+
+def to_toml(values: Mapping[str, Any]) -> str:
+    """Write a flat mapping of scalars as TOML (used for run.toml)."""
+    import tomli_w
+    return tomli_w.dumps({k: (float(v) if isinstance(v, float) else v) for k, v in values.items()})

@@ -1,0 +1,262 @@
+"""Snapshot writer AND reader: the contract between `sim` and `mistviz`.
+
+Run folder layout
+-----------------
+``frame_NNNNN.npz``  one snapshot per output time, numbered from 0 in time order
+``frame_NNNNN.vtu``  the same particles as a VTK unstructured grid of vertices
+``series.pvd``       the VTU files with their times (ParaView, ``pyvista.read``)
+``run.toml``         the resolved parameters of the run
+``log.jsonl``        one JSON line per output: t, step, dt, wall_s, n_particles,
+                     n_fluid, removed, ppe_iters (plus case diagnostics)
+
+Snapshot format (``format_version = 1``), keys of the ``.npz``
+----------------------------------------------------------------
+=============  ==========  =======  ===========================================
+key            dtype       shape    meaning (unit)
+=============  ==========  =======  ===========================================
+format_version int64       ()       1
+t              float64     ()       simulated time (s)
+step           int64       ()       time step count
+d              float64     ()       particle diameter (m)
+removed        int64       ()       fluid particles removed so far (left domain)
+id             int64       (N,)     particle id, the same in every frame
+pos            float64     (N, 2)   position (m), x horizontal, y up
+vel            float64     (N, 2)   velocity (m/s)
+p              float64     (N,)     pressure (Pa)
+n              float64     (N,)     particle number density (dimensionless)
+kind           int8        (N,)     0 fluid, 1 wall, 2 dummy
+label          int8        (N,)     0 bulk, 1 surface, 2 isolated, -1 non-fluid
+iso_age        float64     (N,)     time since isolation (s), 0 if not isolated
+iso_t0         float64     (N,)     time the particle became isolated (s), NaN
+iso_pos        float64     (N, 2)   place it became isolated (m), NaN
+=============  ==========  =======  ===========================================
+
+Every file is written to a temporary name in the same folder and renamed, so a
+reader never sees a half-written file and a killed run leaves only whole ones.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import UserError
+from .state import PER_PARTICLE, ParticleState
+
+FORMAT_VERSION = 1
+SCALARS = {"t": np.float64, "step": np.int64, "d": np.float64, "removed": np.int64}
+
+
+@contextmanager
+def atomic_path(path: str | Path, suffix: str | None = None):
+    """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
+
+    On an exception the temporary file is removed and ``path`` is untouched.
+    """
+    path = Path(path)
+    suffix = suffix if suffix is not None else path.suffix
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp" + suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+
+
+def snapshot_dict(state: ParticleState) -> dict[str, np.ndarray]:
+    out = {"format_version": np.int64(FORMAT_VERSION)}
+    for k, dt in SCALARS.items():
+        out[k] = dt(getattr(state, k))
+    for name, (dtype, _) in PER_PARTICLE.items():
+        out[name] = np.asarray(getattr(state, name), dtype=dtype)
+    return out
+
+
+def write_snapshot(path: str | Path, state: ParticleState, **extra: np.ndarray) -> None:
+    """Write one snapshot ``.npz`` atomically (format in the module docstring).
+
+    ``extra`` arrays are stored beside the standard keys (case diagnostics).
+    """
+    data = snapshot_dict(state)
+    data.update({k: np.asarray(v) for k, v in extra.items()})
+    with atomic_path(path, suffix=".npz") as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **data)
+
+
+def read_snapshot(path: str | Path) -> dict[str, Any]:
+    """Read a snapshot ``.npz`` into a dict of arrays (scalars as Python numbers).
+
+    Raises :class:`UserError` for a missing file, a file that is not a
+    snapshot, or a newer ``format_version``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"Snapshot '{path}' does not exist; check the run folder and frame number.")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except Exception as exc:  # noqa: BLE001 - any read failure is a bad file
+        raise UserError(f"'{path}' is not a readable snapshot ({exc}); re-run the simulation.") from None
+    if "pos" not in data or "format_version" not in data:
+        raise UserError(f"'{path}' is not a snapshot of this toolkit (no 'pos' or 'format_version').")
+    if int(data["format_version"]) > FORMAT_VERSION:
+        raise UserError(f"'{path}' has format_version {int(data['format_version'])}, newer than "
+                        f"this toolkit reads ({FORMAT_VERSION}); upgrade the toolkit.")
+    for k in SCALARS:
+        if k in data:
+            data[k] = data[k].item()
+    data["format_version"] = int(data["format_version"])
+    return data
+
+
+def state_from_snapshot(data: dict[str, Any]) -> ParticleState:
+    """Rebuild a :class:`ParticleState` from :func:`read_snapshot` output."""
+    kw = {name: data[name] for name in PER_PARTICLE if name in data}
+    return ParticleState(d=float(data["d"]), t=float(data.get("t", 0.0)),
+                         step=int(data.get("step", 0)), removed=int(data.get("removed", 0)), **kw)
+
+
+def write_vtu(path: str | Path, state: ParticleState) -> None:
+    """Write the particles as a VTU of vertex cells (z = 0) with all fields."""
+    import meshio
+
+    N = state.N
+    pts = np.zeros((N, 3))
+    pts[:, :2] = state.pos
+    vel3 = np.zeros((N, 3))
+    vel3[:, :2] = state.vel
+    point_data = {
+        "id": state.id.astype(np.int64), "velocity": vel3, "p": state.p, "n": state.n,
+        "kind": state.kind.astype(np.int32), "label": state.label.astype(np.int32),
+        "iso_age": state.iso_age,
+    }
+    cells = [("vertex", np.arange(N, dtype=np.int64).reshape(-1, 1))]
+    mesh = meshio.Mesh(pts, cells, point_data=point_data,
+                       field_data={"TimeValue": np.array([state.t])})
+    with atomic_path(path, suffix=".vtu") as tmp:
+        meshio.write(str(tmp), mesh, file_format="vtu", binary=True)
+
+
+def write_pvd(path: str | Path, entries: list[tuple[float, str]]) -> None:
+    """Write a ParaView collection listing ``(time, file)`` entries."""
+    root = ET.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
+    coll = ET.SubElement(root, "Collection")
+    for t, fname in entries:
+        ET.SubElement(coll, "DataSet", timestep=repr(float(t)), group="", part="0", file=fname)
+    ET.indent(root)
+    write_text_atomic(path, ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n")
+
+
+def frame_name(index: int, ext: str = "npz") -> str:
+    return f"frame_{index:05d}.{ext}"
+
+
+def list_frames(run_dir: str | Path) -> list[Path]:
+    """The snapshot files of a run folder in frame order."""
+    return sorted(Path(run_dir).glob("frame_[0-9][0-9][0-9][0-9][0-9].npz"))
+
+
+def read_log(run_dir: str | Path) -> list[dict[str, Any]]:
+    p = Path(run_dir) / "log.jsonl"
+    if not p.is_file():
+        return []
+    return [json.loads(line) for line in p.read_text().splitlines() if line.strip()]
+
+
+def prepare_run_dir(out: str | Path, *, resume: bool = False) -> Path:
+    """Create (or check) a run folder that can be written to.
+
+    A folder that already holds frames is refused unless ``resume`` is true,
+    so that a new run never overwrites another run's snapshots.
+    """
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"Cannot create the output folder '{out}' ({exc.strerror}); "
+                        f"choose a writable --out folder.") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise UserError(f"The output folder '{out}' is not writable; choose another --out folder.")
+    if not resume and list_frames(out):
+        raise UserError(f"The output folder '{out}' already holds a run; choose an empty --out "
+                        f"folder, or continue it with --resume.")
+    return out
+
+
+class RunWriter:
+    """Writes a run folder: frames (npz + vtu), series.pvd, log.jsonl, run.toml.
+
+    Parameters
+    ----------
+    out : the run folder (see :func:`prepare_run_dir`).
+    params : resolved parameters, written once as ``run.toml``.
+    vtu : also write a VTU per frame (default true).
+    start_index : first frame number (for resume: the number of frames kept).
+    """
+
+    def __init__(self, out: str | Path, params: dict[str, Any] | None = None, *,
+                 vtu: bool = True, start_index: int = 0):
+        from .config import to_toml
+
+        self.out = Path(out)
+        self.vtu = vtu
+        self.index = start_index
+        self.entries: list[tuple[float, str]] = []
+        if start_index:
+            # keep the pvd entries of the frames that survive
+            for f in list_frames(self.out)[:start_index]:
+                with np.load(f) as z:
+                    t = float(z["t"])
+                self.entries.append((t, f.with_suffix(".vtu").name))
+            self._truncate_log(start_index)
+        if params is not None:
+            write_text_atomic(self.out / "run.toml", to_toml(params))
+
+    def _truncate_log(self, keep: int) -> None:
+        rows = read_log(self.out)[:keep]
+        write_text_atomic(self.out / "log.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
+
+    def write(self, state: ParticleState, log: dict[str, Any] | None = None,
+              **extra: np.ndarray) -> Path:
+        """Write the next frame and its log line; returns the npz path."""
+        npz = self.out / frame_name(self.index, "npz")
+        if self.vtu:
+            vtu = self.out / frame_name(self.index, "vtu")
+            write_vtu(vtu, state)
+            self.entries.append((state.t, vtu.name))
+            write_pvd(self.out / "series.pvd", self.entries)
+        write_snapshot(npz, state, **extra)
+        row = {"frame": self.index, "t": state.t, "step": state.step,
+               "n_particles": state.N, "n_fluid": state.n_fluid, "removed": state.removed}
+        row.update(log or {})
+        with open(self.out / "log.jsonl", "a") as fh:
+            fh.write(json.dumps(_jsonable(row)) + "\n")
+        self.index += 1
+        return npz
+
+
+def _jsonable(row: dict[str, Any]) -> dict[str, Any]:
+    out = {}
+    for k, v in row.items():
+        if isinstance(v, np.generic):
+            v = v.item()
+        out[k] = v
+    return out

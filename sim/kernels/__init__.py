@@ -1,0 +1,1 @@
+"""Numba kernels: flat `@njit` functions on arrays, no classes and no I/O."""
