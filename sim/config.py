@@ -203,3 +203,37 @@ def to_toml(values: Mapping[str, Any]) -> str:
     """Write a flat mapping of scalars as TOML (used for run.toml)."""
     import tomli_w
     return tomli_w.dumps({k: (float(v) if isinstance(v, float) else v) for k, v in values.items()})
+
+
+@dataclass(frozen=True, kw_only=True)
+class SolverConfig(Config):
+    """Parameters of the MPS solver shared by every case (SI units).
+
+    Case configurations extend this class with their geometry, so that every
+    name is set the same way (``--set NAME=VALUE`` or a TOML file).
+    """
+
+    d: float = param(0.01, "m", "particle diameter (lattice spacing l0)", min=0.0, min_exclusive=True)
+    t_end: float = param(1.0, "s", "end time of the run", min=0.0, min_exclusive=True)
+    output_dt: float = param(0.05, "s", "interval between snapshots", min=0.0, min_exclusive=True)
+    dt_max: float = param(1e-3, "s", "largest time step", min=0.0, min_exclusive=True)
+    courant: float = param(0.2, "", "Courant number bounding the time step", min=0.0, min_exclusive=True, max=1.0)
+    rho: float = param(998.2, "kg/m^3", "water density", min=0.0, min_exclusive=True)
+    nu: float = param(1.004e-6, "m^2/s", "kinematic viscosity of the water", min=0.0)
+    g: float = param(9.81, "m/s^2", "gravitational acceleration (pointing -y)", min=0.0)
+    sigma: float = param(0.0, "N/m", "surface tension coefficient (0: not computed)", min=0.0)
+    re_n: float = param(2.1, "d", "radius of number density and gradient, in d", min=1.0)
+    re_lap: float = param(4.0, "d", "radius of the Laplacian, in d", min=1.0)
+    beta: float = param(0.97, "", "free surface when n < beta n0", min=0.0, max=1.0)
+    asym: float = param(0.2, "", "surface also needs |sum w r_ij| / (l0 sum w) above this", min=0.0)
+    iso_neighbours: int = param(1, "", "isolated when at most this many fluid neighbours within re_n", min=0)
+    ppe_source: str = param("mixed", "", "PPE source term", choices=("standard", "mixed", "higher_order"))
+    ppe_gamma: float = param(0.01, "", "weight of the density term in the mixed source", min=0.0, max=1.0)
+    gradient: str = param("standard", "", "pressure gradient model", choices=("standard", "cmps"))
+    ppe_tol: float = param(1e-6, "", "relative residual of the PPE solve", min=0.0, min_exclusive=True)
+    ppe_maxiter: int = param(1000, "", "iteration cap of the PPE solve", min=1)
+    preconditioner: str = param("jacobi", "", "PPE preconditioner", choices=("none", "jacobi", "ilu", "amg"))
+    collision: bool = param(True, "", "collision model against clustering (Koshizuka)")
+    restitution: float = param(0.2, "", "restitution coefficient of the collision model", min=0.0, max=1.0)
+    collision_dist: float = param(0.5, "d", "collision distance, in d", min=0.0, max=1.0)
+    seed: int = param(0, "", "seed of every random choice", min=0)
