@@ -1,0 +1,92 @@
+"""What a case hands to the time loop, and the particle geometry shared by cases.
+
+Layout convention: the fluid lattice has spacing ``d`` with centres at
+``d/2`` from a wall face; wall particles lie behind the face in ``n_wall``
+layers (kind WALL, part of the pressure Poisson equation) and then
+``n_dummy`` layers of kind DUMMY (number density only), all at spacing ``d``,
+so that a fluid particle at the wall sees a full neighbourhood out to
+``(n_wall + n_dummy) d``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..state import DUMMY, FLUID, WALL, ParticleState
+
+
+@dataclass
+class CaseSetup:
+    """The initial state of a case and what the time loop needs to know of it.
+
+    Attributes
+    ----------
+    state : the initial particles (fluid, wall, dummy).
+    domain : (xmin, xmax, ymin, ymax) in m; fluid particles that leave it are
+        removed and counted in ``state.removed``.
+    diagnostics : optional ``f(state) -> dict`` of case numbers added to each
+        line of ``log.jsonl`` (e.g. the dam-break front position).
+    info : geometry facts (dimensions, particle counts) written to run.toml.
+    """
+
+    state: ParticleState
+    domain: tuple[float, float, float, float]
+    diagnostics: Callable[[ParticleState], dict] | None = None
+    info: dict = field(default_factory=dict)
+
+
+def lattice(x0: float, x1: float, y0: float, y1: float, d: float) -> np.ndarray:
+    """Centres of a square lattice of spacing ``d`` filling [x0, x1] x [y0, y1].
+
+    The first centre is at (x0 + d/2, y0 + d/2); a centre is kept when its
+    cell lies inside the rectangle (to 1e-9 d).
+    """
+    nx = int(np.floor((x1 - x0) / d + 1e-9))
+    ny = int(np.floor((y1 - y0) / d + 1e-9))
+    if nx <= 0 or ny <= 0:
+        return np.zeros((0, 2))
+    xs = x0 + d * (np.arange(nx) + 0.5)
+    ys = y0 + d * (np.arange(ny) + 0.5)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    return np.column_stack([X.ravel(), Y.ravel()])
+
+
+def tank_walls(x0: float, x1: float, y0: float, y_top: float, d: float, *,
+               n_wall: int = 2, n_dummy: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Wall and dummy particles of an open rectangular tank.
+
+    The tank's inner faces are ``x = x0``, ``x = x1`` and ``y = y0``; the side
+    walls rise to ``y_top``. Returns (pos (M, 2), kind (M,) int8).
+    """
+    nl = n_wall + n_dummy
+    outer = lattice(x0 - nl * d, x1 + nl * d, y0 - nl * d, y_top, d)
+    dx = np.maximum.reduce([x0 - outer[:, 0], outer[:, 0] - x1, np.zeros(len(outer))])
+    dy = np.maximum(y0 - outer[:, 1], 0.0)
+    layer = np.floor(np.maximum(dx, dy) / d + 1e-9).astype(int)  # 0 = touching the fluid
+    solid = np.maximum(dx, dy) > 0
+    pos, layer = outer[solid], layer[solid]
+    kind = np.where(layer < n_wall, WALL, DUMMY).astype(np.int8)
+    return pos, kind
+
+
+def assemble(fluid: np.ndarray, walls: list[tuple[np.ndarray, np.ndarray]], d: float,
+             fluid_vel: np.ndarray | None = None) -> ParticleState:
+    """A ParticleState of fluid particles followed by the given wall groups.
+
+    ``walls`` is a list of (pos, kind) or (pos, kind, vel) tuples; ``vel`` is the
+    prescribed velocity of that group (a piston), default zero.
+    """
+    pos = [np.asarray(fluid, float).reshape(-1, 2)]
+    kind = [np.full(len(pos[0]), FLUID, np.int8)]
+    vel = [np.zeros_like(pos[0]) if fluid_vel is None else np.broadcast_to(fluid_vel, pos[0].shape)]
+    for group in walls:
+        p, k = group[0], group[1]
+        v = group[2] if len(group) > 2 else (0.0, 0.0)
+        pos.append(np.asarray(p, float).reshape(-1, 2))
+        kind.append(np.asarray(k, np.int8))
+        vel.append(np.broadcast_to(np.asarray(v, float), pos[-1].shape))
+    return ParticleState(pos=np.concatenate(pos), vel=np.concatenate(vel).copy(),
+                         kind=np.concatenate(kind), d=d)
