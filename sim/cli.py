@@ -47,10 +47,6 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-class _ArgParser(argparse.ArgumentParser):
-    pass
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = _parser()
     args = ap.parse_args(argv)
@@ -71,6 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     except DivergenceError as exc:
         print(f"error: {exc}; the snapshots written before it are kept.", file=sys.stderr)
         return 3
+    except BrokenPipeError:
+        return 0
     except KeyboardInterrupt:
         print("interrupted; the snapshots written so far are kept.", file=sys.stderr)
         return 130

@@ -1,0 +1,79 @@
+"""Dam break: a water column of width ``a`` and height ``2a`` collapses in a tank ``4a`` long.
+
+The set-up of Martin and Moyce (1952) and Koshizuka and Oka (1996). The
+column stands against the left wall at ``x = 0``; the tank floor is ``y = 0``.
+The leading edge (the surge front) is ``x_front``: the largest ``x`` of a
+fluid particle within ``2 d`` of the floor that is not isolated, plus ``d/2``
+(the edge of that particle). In dimensionless form ``Z = x_front / a`` and
+``T = t sqrt(2 g / a)``, compared with the experiment in
+:data:`MARTIN_MOYCE` (SPEC.md section 6).
+
+References
+----------
+Martin, J. C. and Moyce, W. J. (1952) An experimental study of the collapse
+of liquid columns on a rigid horizontal plane. Phil. Trans. R. Soc. A 244.
+Koshizuka, S. and Oka, Y. (1996) Moving-particle semi-implicit method for
+fragmentation of incompressible fluid. Nucl. Sci. Eng. 123, 421-434.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import SolverConfig, param
+from ..state import FLUID, ISOLATED
+from .base import CaseSetup, assemble, lattice, tank_walls
+
+#: Martin and Moyce (1952), column height 2a: (Z = x/a, T = t sqrt(2g/a))
+MARTIN_MOYCE = np.array([
+    (0.41, 1.11), (0.84, 1.22), (1.19, 1.44), (1.43, 1.67), (1.63, 1.89),
+    (1.83, 2.11), (1.98, 2.33), (2.20, 2.56), (2.32, 2.78), (2.51, 3.00),
+    (2.65, 3.22), (2.83, 3.44), (2.98, 3.67), (3.11, 3.89), (3.33, 4.11)])
+
+
+@dataclass(frozen=True, kw_only=True)
+class Config(SolverConfig):
+    a: float = param(0.146, "m", "width of the water column (height 2a, tank 4a)", min=0.0, min_exclusive=True)
+    d: float = param(0.0073, "m", "particle diameter (lattice spacing l0)", min=0.0, min_exclusive=True)
+    t_end: float = param(0.4, "s", "end time of the run", min=0.0, min_exclusive=True)
+    output_dt: float = param(0.01, "s", "interval between snapshots", min=0.0, min_exclusive=True)
+
+    def __post_init__(self):
+        super().__post_init__()
+        from ..errors import UserError
+        if self.a < 4 * self.d:
+            raise UserError(f"The column width a = {self.a} m must be at least 4 particle diameters; "
+                            f"lower d (now {self.d} m) or enlarge a.")
+
+
+def front_position(state, a: float) -> float:
+    """The surge front ``x_front`` (m), as defined in the module docstring."""
+    d = state.d
+    f = (state.kind == FLUID) & (state.label != ISOLATED) & (state.pos[:, 1] < 2 * d)
+    if not f.any():
+        return float("nan")
+    return float(state.pos[f, 0].max() + 0.5 * d)
+
+
+def time_scale(a: float, g: float) -> float:
+    """``sqrt(a / (2 g))``: T = t / time_scale."""
+    return float(np.sqrt(a / (2.0 * g)))
+
+
+def build(cfg: Config) -> CaseSetup:
+    d, a = cfg.d, cfg.a
+    fluid = lattice(0.0, a, 0.0, 2 * a, d)
+    walls = tank_walls(0.0, 4 * a, 0.0, 2.5 * a, d)
+    state = assemble(fluid, [walls], d)
+    nl = 4 * d
+    ts = time_scale(a, cfg.g)
+
+    def diagnostics(s) -> dict:
+        xf = front_position(s, a)
+        return {"front_x": xf, "Z": xf / a, "T": s.t / ts}
+
+    return CaseSetup(state=state, domain=(-nl - d, 4 * a + nl + d, -nl - d, 4 * a),
+                     diagnostics=diagnostics,
+                     info={"n_fluid": len(fluid), "n_wall_dummy": len(walls[0])})
