@@ -1,0 +1,218 @@
+"""Neighbour lists: all pairs closer than a cut-off, by a cell-linked list.
+
+The list is compressed sparse row (CSR): the neighbours of particle ``i`` are
+``idx[start[i]:start[i + 1]]``, every ``j != i`` with ``|r_j - r_i| <= r_cut``.
+The pair relation is symmetric (the distance test is the same float
+expression both ways), so ``j`` lists ``i`` whenever ``i`` lists ``j``.
+
+Method: the particles are binned into square cells of side ``h >= r_cut``
+(counting sort, positions copied in cell order for locality); each particle
+scans the 3 x 3 cells around its own. Two passes over the particles, in
+parallel: count the neighbours of each row, prefix sum, fill. Cells are
+clamped to the bounding box, and the cell side is enlarged when the box would
+need more than about ``4 N`` cells (a stray particle far away): both keep the
+result exact and only cost time.
+
+Symbols: ``N`` particles, ``M`` pairs (each counted in both rows).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .conf import JIT, JIT_PARALLEL
+
+
+@njit(**JIT)
+def _bin(pos, h, x0, y0, nx, ny):
+    """Counting sort of the particles into cells: (cell of each, cell_start, order)."""
+    N = pos.shape[0]
+    cell = np.empty(N, np.int64)
+    ncell = nx * ny
+    count = np.zeros(ncell + 1, np.int64)
+    for i in range(N):
+        cx = int((pos[i, 0] - x0) / h)
+        cy = int((pos[i, 1] - y0) / h)
+        cx = min(max(cx, 0), nx - 1)
+        cy = min(max(cy, 0), ny - 1)
+        c = cx * ny + cy
+        cell[i] = c
+        count[c + 1] += 1
+    for c in range(ncell):
+        count[c + 1] += count[c]
+    fill = count[:-1].copy()
+    order = np.empty(N, np.int64)
+    for i in range(N):
+        c = cell[i]
+        order[fill[c]] = i
+        fill[c] += 1
+    return cell, count, order
+
+
+@njit(**JIT_PARALLEL)
+def _count(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt):
+    N = pos.shape[0]
+    for i in prange(N):
+        if not active[i]:
+            cnt[i] = 0
+            continue
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        c = cell[i]
+        cx = c // ny
+        cy = c - cx * ny
+        k = 0
+        for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
+            for ay in range(max(cy - 1, 0), min(cy + 2, ny)):
+                b = ax * ny + ay
+                for s in range(cell_start[b], cell_start[b + 1]):
+                    dx = spos[s, 0] - xi
+                    dy = spos[s, 1] - yi
+                    if dx * dx + dy * dy <= r2 and order[s] != i:
+                        k += 1
+        cnt[i] = k
+
+
+@njit(**JIT_PARALLEL)
+def _fill(pos, spos, order, cell, cell_start, ny, nx, r2, active, start, idx):
+    N = pos.shape[0]
+    for i in prange(N):
+        if not active[i]:
+            continue
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        c = cell[i]
+        cx = c // ny
+        cy = c - cx * ny
+        k = start[i]
+        for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
+            for ay in range(max(cy - 1, 0), min(cy + 2, ny)):
+                b = ax * ny + ay
+                for s in range(cell_start[b], cell_start[b + 1]):
+                    dx = spos[s, 0] - xi
+                    dy = spos[s, 1] - yi
+                    j = order[s]
+                    if dx * dx + dy * dy <= r2 and j != i:
+                        idx[k] = j
+                        k += 1
+
+
+@njit(**JIT_PARALLEL)
+def _gather_pos(pos, order):
+    N = order.shape[0]
+    out = np.empty((N, 2))
+    for s in prange(N):
+        out[s, 0] = pos[order[s], 0]
+        out[s, 1] = pos[order[s], 1]
+    return out
+
+
+def _grid(pos: np.ndarray, r_cut: float):
+    N = len(pos)
+    lo = pos.min(axis=0)
+    hi = pos.max(axis=0)
+    h = float(r_cut)
+    ext = np.maximum(hi - lo, 0.0)
+    nx = int(ext[0] / h) + 1
+    ny = int(ext[1] / h) + 1
+    limit = 4 * N + 64
+    if nx * ny > limit:
+        h *= float(np.sqrt(nx * ny / limit)) * 1.001
+        nx = int(ext[0] / h) + 1
+        ny = int(ext[1] / h) + 1
+    return h, float(lo[0]), float(lo[1]), nx, ny
+
+
+def build_neighbours(pos: np.ndarray, r_cut: float, active: np.ndarray | None = None):
+    """CSR list of every pair closer than ``r_cut`` (cell-linked list).
+
+    Parameters
+    ----------
+    pos : (N, 2) float64, particle positions (m).
+    r_cut : cut-off radius (m); pairs with ``|r_j - r_i| <= r_cut`` are listed.
+    active : optional (N,) bool; rows of inactive particles are left empty
+        (they still appear as neighbours ``j`` of active rows). Default: all.
+
+    Returns
+    -------
+    start : (N + 1,) int64, row pointers.
+    idx : (M,) int64, neighbour indices; ``j != i`` always.
+
+    Notes
+    -----
+    Exact for any input (no missed pair): the cell side is at least
+    ``r_cut`` and clamping the cell coordinates to the bounding box keeps any
+    two particles within ``r_cut`` in the same or adjacent cells. Cost
+    ``O(N + M)``.
+    """
+    pos = np.ascontiguousarray(pos, dtype=np.float64).reshape(-1, 2)
+    N = len(pos)
+    if not np.isfinite(r_cut) or r_cut <= 0:
+        raise ValueError(f"r_cut must be a positive number, not {r_cut}")
+    if N == 0:
+        return np.zeros(1, np.int64), np.zeros(0, np.int64)
+    if not np.isfinite(pos).all():
+        raise ValueError("particle positions contain NaN or infinity")
+    if active is None:
+        active = np.ones(N, np.bool_)
+    else:
+        active = np.ascontiguousarray(active, dtype=np.bool_).reshape(N)
+    h, x0, y0, nx, ny = _grid(pos, r_cut)
+    cell, cell_start, order = _bin(pos, h, x0, y0, nx, ny)
+    spos = _gather_pos(pos, order)
+    r2 = float(r_cut) ** 2
+    cnt = np.empty(N, np.int64)
+    _count(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt)
+    start = np.zeros(N + 1, np.int64)
+    np.cumsum(cnt, out=start[1:])
+    idx = np.empty(start[-1], np.int64)
+    _fill(pos, spos, order, cell, cell_start, ny, nx, r2, active, start, idx)
+    return start, idx
+
+
+@njit(**JIT_PARALLEL)
+def _sub_count(pos, start, idx, r2, cnt):
+    N = start.shape[0] - 1
+    for i in prange(N):
+        k = 0
+        for s in range(start[i], start[i + 1]):
+            j = idx[s]
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            if dx * dx + dy * dy <= r2:
+                k += 1
+        cnt[i] = k
+
+
+@njit(**JIT_PARALLEL)
+def _sub_fill(pos, start, idx, r2, sub_start, sub_idx):
+    N = start.shape[0] - 1
+    for i in prange(N):
+        k = sub_start[i]
+        for s in range(start[i], start[i + 1]):
+            j = idx[s]
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            if dx * dx + dy * dy <= r2:
+                sub_idx[k] = j
+                k += 1
+
+
+def restrict_neighbours(pos: np.ndarray, start: np.ndarray, idx: np.ndarray, r_cut: float):
+    """The sub-list of an existing CSR list with ``|r_j - r_i| <= r_cut``.
+
+    Cheaper than a new cell search when a list for a larger radius exists
+    (for example the Laplacian list restricted to the gradient radius). Exact
+    provided the existing list was built at a radius ``>= r_cut`` for the same
+    ``pos``.
+    """
+    N = len(start) - 1
+    cnt = np.empty(N, np.int64)
+    r2 = float(r_cut) ** 2
+    _sub_count(pos, start, idx, r2, cnt)
+    sub_start = np.zeros(N + 1, np.int64)
+    np.cumsum(cnt, out=sub_start[1:])
+    sub_idx = np.empty(sub_start[-1], np.int64)
+    _sub_fill(pos, start, idx, r2, sub_start, sub_idx)
+    return sub_start, sub_idx

@@ -1,0 +1,348 @@
+"""MPS particle interaction models as flat kernels over CSR neighbour lists.
+
+Symbols: ``r_ij = r_j - r_i``, ``r = |r_ij|``, ``w_ij = w(r, re)`` (see
+:mod:`sim.kernels.weights`; ``wk`` is the weight code), ``n0`` and
+``lambda`` the lattice reference values for the same ``re``, ``D = 2``.
+Every kernel takes a neighbour list ``(start, idx)`` that holds AT LEAST the
+pairs within ``re`` (a list built for a larger radius is fine: each pair is
+tested against ``re``). Kinds: 0 fluid, 1 wall, 2 dummy (:mod:`sim.state`).
+
+Models (Koshizuka and Oka 1996 unless stated):
+
+- number density (6): ``n_i = sum_j w_ij`` over all particles;
+- Laplacian (3): ``<lap phi>_i = 2 D / (lambda n0) sum_j (phi_j - phi_i) w_ij``;
+- gradient (2): ``<grad p>_i = D / n0 sum_j (p_j - p^_i) r_ij / r^2 w_ij``,
+  ``p^_i`` the minimum pressure of ``i`` and its neighbours (stability:
+  every pair force is repulsive);
+- CMPS gradient (Khayyer and Gotoh 2008):
+  ``D / n0 sum_j ((p_i + p_j) - (p^_i + p^_j)) r_ij / r^2 w_ij``, whose pair
+  terms are antisymmetric so that the pressure forces conserve momentum;
+- divergence: ``<div u>_i = D / n0 sum_j (u_j - u_i) . r_ij / r^2 w_ij``;
+- material derivative of the number density, for the higher-order source
+  (Khayyer and Gotoh 2009): ``Dn_i/Dt = sum_j w'(r) (r_ij . u_ij) / r``.
+
+Pressures and gradients use fluid and wall particles only (dummies have no
+pressure); number density, divergence and viscosity use all particles, the
+walls and dummies with their prescribed velocity.
+
+References
+----------
+S. Koshizuka and Y. Oka, Nucl. Sci. Eng. 123 (1996) 421-434.
+A. Khayyer and H. Gotoh, Development of CMPS method for accurate water-surface
+tracking in breaking waves, Coast. Eng. J. 50 (2008) 179-207.
+A. Khayyer and H. Gotoh, Modified moving particle semi-implicit methods for
+the prediction of 2D wave impact pressure, Coast. Eng. 56 (2009) 419-440.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .conf import JIT, JIT_PARALLEL
+from .weights import R_MIN_FRAC, weight
+
+
+@njit(**JIT)
+def dweight(r, re, kind):
+    """``dw/dr`` of the weight (0 beyond ``re``); standard: ``-re/r^2`` (at ``r >= R_MIN_FRAC re``)."""
+    if r > re:
+        return 0.0
+    if kind == 1:
+        q = r / re
+        a = 1.0 - q
+        return -20.0 * q * a * a * a / re
+    rr = max(r, R_MIN_FRAC * re)
+    return -re / (rr * rr)
+
+
+@njit(**JIT_PARALLEL)
+def density_asymmetry(pos, kind, start, idx, re, wk, l0, rows):
+    """Number density, neighbourhood asymmetry and fluid neighbour count.
+
+    Parameters
+    ----------
+    pos : (N, 2) positions.  kind : (N,) int8 kinds.
+    start, idx : CSR neighbour list (at least the pairs within ``re``).
+    re : radius (m).  wk : weight code.  l0 : lattice spacing (m).
+    rows : (N,) bool, the particles to evaluate (others get 0).
+
+    Returns
+    -------
+    n : ``sum_j w_ij`` over every particle kind (eq. (6)).
+    asym : ``|sum_j w_ij r_ij| / (l0 sum_j w_ij)`` (0 with no neighbour).
+    nfluid : number of FLUID neighbours within ``re``.
+    """
+    N = pos.shape[0]
+    n = np.zeros(N)
+    asym = np.zeros(N)
+    nfluid = np.zeros(N, np.int64)
+    for i in prange(N):
+        if not rows[i]:
+            continue
+        s = 0.0
+        sx = 0.0
+        sy = 0.0
+        c = 0
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            r = np.sqrt(dx * dx + dy * dy)
+            if r <= re:
+                w = weight(r, re, wk)
+                s += w
+                sx += w * dx
+                sy += w * dy
+                if kind[j] == 0:
+                    c += 1
+        n[i] = s
+        nfluid[i] = c
+        if s > 0.0:
+            asym[i] = np.sqrt(sx * sx + sy * sy) / (l0 * s)
+    return n, asym, nfluid
+
+
+@njit(**JIT_PARALLEL)
+def laplacian_vector(u, pos, start, idx, re, wk, coef, rows):
+    """``coef * sum_j (u_j - u_i) w_ij`` for the rows set in ``rows`` (0 elsewhere).
+
+    With ``coef = 2 D / (lambda n0)`` this is the MPS Laplacian (3) of the
+    vector field ``u`` (N, 2), summed over all particle kinds.
+    """
+    N = pos.shape[0]
+    out = np.zeros((N, 2))
+    for i in prange(N):
+        if not rows[i]:
+            continue
+        ax = 0.0
+        ay = 0.0
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            r = np.sqrt(dx * dx + dy * dy)
+            if r <= re:
+                w = weight(r, re, wk)
+                ax += (u[j, 0] - u[i, 0]) * w
+                ay += (u[j, 1] - u[i, 1]) * w
+        out[i, 0] = coef * ax
+        out[i, 1] = coef * ay
+    return out
+
+
+@njit(**JIT_PARALLEL)
+def laplacian_scalar(phi, pos, kind, start, idx, re, wk, coef, rows, with_dummies):
+    """``coef * sum_j (phi_j - phi_i) w_ij`` (the MPS Laplacian (3) of a scalar).
+
+    Dummies (kind 2) take part only when ``with_dummies`` is true.
+    """
+    N = pos.shape[0]
+    out = np.zeros(N)
+    for i in prange(N):
+        if not rows[i]:
+            continue
+        a = 0.0
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            if kind[j] == 2 and not with_dummies:
+                continue
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            r = np.sqrt(dx * dx + dy * dy)
+            if r <= re:
+                a += (phi[j] - phi[i]) * weight(r, re, wk)
+        out[i] = coef * a
+    return out
+
+
+@njit(**JIT_PARALLEL)
+def divergence(u, pos, start, idx, re, wk, coef, rows):
+    """``coef * sum_j (u_j - u_i) . r_ij / r^2 w_ij``; ``coef = D / n0`` gives div u."""
+    N = pos.shape[0]
+    out = np.zeros(N)
+    for i in prange(N):
+        if not rows[i]:
+            continue
+        a = 0.0
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            r2 = dx * dx + dy * dy
+            r = np.sqrt(r2)
+            if r <= re and r2 > 0.0:
+                a += ((u[j, 0] - u[i, 0]) * dx + (u[j, 1] - u[i, 1]) * dy) / r2 * weight(r, re, wk)
+        out[i] = coef * a
+    return out
+
+
+@njit(**JIT_PARALLEL)
+def density_rate(u, pos, start, idx, re, wk, rows):
+    """``Dn_i/Dt = sum_j w'(r) (r_ij . u_ij) / r`` (Khayyer and Gotoh 2009), all kinds."""
+    N = pos.shape[0]
+    out = np.zeros(N)
+    for i in prange(N):
+        if not rows[i]:
+            continue
+        a = 0.0
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            r = np.sqrt(dx * dx + dy * dy)
+            if r <= re and r > 0.0:
+                a += dweight(r, re, wk) * ((u[j, 0] - u[i, 0]) * dx + (u[j, 1] - u[i, 1]) * dy) / r
+        out[i] = a
+    return out
+
+
+@njit(**JIT_PARALLEL)
+def min_pressure(p, pos, kind, start, idx, re, rows):
+    """``p^_i = min(p_i, min_j p_j)`` over fluid and wall neighbours within ``re``."""
+    N = pos.shape[0]
+    out = p.copy()
+    for i in prange(N):
+        if not rows[i]:
+            continue
+        m = p[i]
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            if kind[j] == 2:
+                continue
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            if dx * dx + dy * dy <= re * re and p[j] < m:
+                m = p[j]
+        out[i] = m
+    return out
+
+
+@njit(**JIT_PARALLEL)
+def pressure_gradient(p, phat, pos, kind, start, idx, re, wk, coef, rows, cmps):
+    """Pressure gradient (2) with the minimum-pressure shift, or CMPS.
+
+    Parameters
+    ----------
+    p : (N,) pressures.  phat : (N,) minimum pressures (:func:`min_pressure`).
+    coef : ``D / n0``.  cmps : False for the standard form
+        ``sum_j (p_j - p^_i) r_ij / r^2 w_ij``, True for Khayyer and Gotoh's
+        ``sum_j ((p_i + p_j) - (p^_i + p^_j)) r_ij / r^2 w_ij``.
+
+    Returns
+    -------
+    (N, 2) gradient for the rows set in ``rows``; dummies never contribute.
+    """
+    N = pos.shape[0]
+    out = np.zeros((N, 2))
+    for i in prange(N):
+        if not rows[i]:
+            continue
+        gx = 0.0
+        gy = 0.0
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            if kind[j] == 2:
+                continue
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            r2 = dx * dx + dy * dy
+            r = np.sqrt(r2)
+            if r <= re and r2 > 0.0:
+                if cmps:
+                    dp = (p[i] + p[j]) - (phat[i] + phat[j])
+                else:
+                    dp = p[j] - phat[i]
+                f = dp / r2 * weight(r, re, wk)
+                gx += f * dx
+                gy += f * dy
+        out[i, 0] = coef * gx
+        out[i, 1] = coef * gy
+    return out
+
+
+@njit(**JIT_PARALLEL)
+def collision(pos, vel, kind, start, idx, dist, restitution, dt, rows):
+    """Koshizuka's collision model against particle clustering.
+
+    Every pair closer than ``dist`` whose normal relative velocity
+    ``v_n = (u_j - u_i) . e_ij`` (``e_ij = r_ij / r``) is negative (approaching)
+    exchanges the impulse that leaves it with ``-restitution * v_n``: between
+    two fluid particles (equal mass) ``du_i = (1 + e) / 2 v_n e_ij`` and
+    ``du_j = -du_i`` (momentum conserved); against a wall or dummy (moving
+    with its prescribed velocity, infinite mass) ``du_i = (1 + e) v_n e_ij``.
+    All pairs are evaluated from the velocities before the collision, so the
+    result does not depend on the order. Positions move by ``dt du_i``.
+
+    Returns (new positions, new velocities, number of colliding pairs seen
+    from the rows); rows not in ``rows`` are unchanged.
+
+    References
+    ----------
+    S. Koshizuka, A. Nobe and Y. Oka, Numerical analysis of breaking waves
+    using the moving particle semi-implicit method, Int. J. Numer. Meth.
+    Fluids 26 (1998) 751-769; B.-H. Lee et al., Comput. Methods Appl. Mech.
+    Engrg. 200 (2011) 1113-1125 (restitution 0.2).
+    """
+    N = pos.shape[0]
+    du = np.zeros((N, 2))
+    hits = np.zeros(N, np.int64)
+    d2 = dist * dist
+    for i in prange(N):
+        if not rows[i]:
+            continue
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            r2 = dx * dx + dy * dy
+            if r2 < d2 and r2 > 0.0:
+                r = np.sqrt(r2)
+                ex = dx / r
+                ey = dy / r
+                vn = (vel[j, 0] - vel[i, 0]) * ex + (vel[j, 1] - vel[i, 1]) * ey
+                if vn < 0.0:
+                    f = (1.0 + restitution) * vn
+                    if kind[j] == 0:
+                        f *= 0.5
+                    du[i, 0] += f * ex
+                    du[i, 1] += f * ey
+                    hits[i] += 1
+    newpos = pos.copy()
+    newvel = vel.copy()
+    for i in prange(N):
+        if rows[i]:
+            newvel[i, 0] += du[i, 0]
+            newvel[i, 1] += du[i, 1]
+            newpos[i, 0] += dt * du[i, 0]
+            newpos[i, 1] += dt * du[i, 1]
+    return newpos, newvel, hits.sum()
+
+
+@njit(**JIT_PARALLEL)
+def max_displacement(a, b, rows):
+    """``max_i |a_i - b_i|`` over the rows set in ``rows``."""
+    N = a.shape[0]
+    m = np.zeros(N)
+    for i in prange(N):
+        if rows[i]:
+            dx = a[i, 0] - b[i, 0]
+            dy = a[i, 1] - b[i, 1]
+            m[i] = dx * dx + dy * dy
+    return np.sqrt(m.max()) if N > 0 else 0.0
