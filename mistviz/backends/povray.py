@@ -1,0 +1,486 @@
+"""POV-Ray backend: a self-contained scene folder, rendered by the ``povray`` program.
+
+For an output ``out.png`` it writes the folder ``out_pov/`` holding
+
+``scene.pov``  the scene (POV-Ray 3.7 scene language),
+``mist.df3``   the mist density grid (only when a mist layer is drawn),
+``scene.ini``  image size, antialiasing and the quality settings,
+
+so that ``cd out_pov && povray scene.ini`` renders ``image.png`` there by
+itself. :func:`render` runs exactly that (output redirected to a temporary
+name) and renames the image onto ``out.png``.
+
+Mapping of the scene
+--------------------
+- Coordinates: scene ``(x, y, z)`` -> POV ``<x, y, z>``. POV-Ray is
+  left-handed; the camera is given a negative ``right`` vector, which makes
+  it right-handed, so that the image is not mirrored against the raster one
+  (``+x`` to the right for a camera on ``+z`` looking down ``-z``). The vertical
+  field of view sets ``direction = z * 0.5 / tan(fov / 2)`` with ``up = y``.
+- Water (``ior > 1``): a colourless filtering surface with Fresnel reflection
+  (``reflection { 0, 1 fresnel on }``, ``conserve_energy``) and a highlight,
+  around an ``interior { ior 1.33 }`` that absorbs: POV-Ray's exponential
+  fade (``fade_power 1001``) attenuates by ``exp(-(1 - fade_color) * s /
+  fade_distance)`` over a path ``s``, so ``fade_distance = 1 / max(a)`` and
+  ``fade_color = 1 - a / max(a)`` give the absorption coefficient ``a`` (1/m)
+  of :attr:`mistviz.scene.Material.absorption`. The slab is a ``mesh2`` with
+  its point normals; beads are spheres of the same material.
+- Mist: scattering ``media`` in a hollow box over the grid, the density read
+  from ``mist.df3`` (normalised to its maximum ``rho_max``, 16-bit). The
+  physical scale is in the coefficients: extinction ``sigma_t = extinction *
+  rho_max`` (1/m) as isotropic scattering with the material's ``scattering``
+  colour as albedo, plus an emission ``MIST_AMBIENT * color * sigma_t`` that
+  stands for multiple scattering (see :func:`mistviz.backends.common.mist_color`).
+  POV-Ray's isotropic scattering sends back about the light's radiance from a
+  thick medium, so only the share ``MIST_DIRECT`` of ``sigma_t`` is given as
+  scattering colour and ``extinction 1 / MIST_DIRECT`` keeps the extinction.
+- Background: a sky sphere whose gradient runs from ``sky_bottom`` at the
+  bottom of the image to ``sky_top`` at its top, and checkered planes for the
+  ground and the backdrop so that refraction shows.
+- Colours of the scene are display (sRGB) values, given as ``srgb``; POV-Ray
+  shades in linear light (``assumed_gamma 1``) and writes sRGB PNGs.
+
+Nothing of OpenGL is imported here.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import struct
+import subprocess
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sim.errors import UserError
+
+from ..scene import Background, Material, MeshLayer, Scene, SphereLayer, VolumeLayer
+from . import common as C
+
+INSTALL_HINT = "POV-Ray is not installed; install it with: sudo apt-get install povray"
+DISPLAY_GAMMA = 2.2  # display fractions -> linear finish coefficients
+
+
+@dataclass(frozen=True)
+class Quality:
+    """POV-Ray settings of one preset.
+
+    Attributes
+    ----------
+    antialias : adaptive supersampling on or off (``+A``).
+    aa_threshold : colour difference that triggers supersampling (``+A0.x``).
+    aa_depth : supersampling recursion depth (``+R``), up to ``depth^2`` rays.
+    media_samples : minimum samples along each ray in the mist (``samples``).
+    media_aa_level, media_aa_threshold : adaptive media sampling (method 3).
+    max_trace_level : reflection/refraction depth before a ray stops.
+    """
+
+    antialias: bool
+    aa_threshold: float
+    aa_depth: int
+    media_samples: int
+    media_aa_level: int
+    media_aa_threshold: float
+    max_trace_level: int
+
+
+# Chosen from benchmarks/bench_povray_quality.py (error against a reference
+# render versus wall time): see that script's table.
+QUALITY = {
+    "draft": Quality(antialias=False, aa_threshold=0.3, aa_depth=2, media_samples=10,
+                     media_aa_level=2, media_aa_threshold=0.2, max_trace_level=8),
+    "final": Quality(antialias=True, aa_threshold=0.1, aa_depth=3, media_samples=30,
+                     media_aa_level=3, media_aa_threshold=0.1, max_trace_level=12),
+}
+
+
+def povray_executable() -> str:
+    """Path of the ``povray`` program; :class:`UserError` when it is missing."""
+    exe = shutil.which("povray")
+    if exe is None:
+        raise UserError(INSTALL_HINT)
+    return exe
+
+
+def scene_folder(out_png: str | Path) -> Path:
+    """The scene folder that belongs to an output image: ``out.png`` -> ``out_pov/``."""
+    out = Path(out_png)
+    return out.with_name(out.stem + "_pov")
+
+
+# ---------------------------------------------------------------- formatting
+
+def _f(x: float) -> str:
+    return f"{float(x):.7g}"
+
+
+def _v(v) -> str:
+    return "<" + ", ".join(_f(x) for x in v) + ">"
+
+
+def _srgb(c) -> str:
+    return "srgb " + _v(c)
+
+
+def _lin(x: float) -> float:
+    """A display-space fraction as the linear coefficient that looks the same."""
+    return float(x) ** DISPLAY_GAMMA
+
+
+def _srgb_to_linear(c) -> np.ndarray:
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _vectors(arr: np.ndarray, per_line: int = 4) -> str:
+    rows = [_v(p) for p in np.asarray(arr, dtype=np.float64)]
+    lines = [", ".join(rows[i:i + per_line]) for i in range(0, len(rows), per_line)]
+    return ",\n    ".join(lines)
+
+
+def _ivectors(arr: np.ndarray, per_line: int = 6) -> str:
+    rows = ["<%d, %d, %d>" % tuple(int(i) for i in f) for f in np.asarray(arr)]
+    lines = [", ".join(rows[i:i + per_line]) for i in range(0, len(rows), per_line)]
+    return ",\n    ".join(lines)
+
+
+# ---------------------------------------------------------------- pieces
+
+def _camera(scene: Scene, width: int, height: int) -> str:
+    cam = scene.camera
+    aspect = width / height
+    dlen = 0.5 / np.tan(np.radians(cam.view_angle) / 2.0)
+    return (f"camera {{\n  perspective\n  location {_v(cam.position)}\n"
+            f"  right -x * {_f(aspect)}\n  up y\n  direction z * {_f(dlen)}\n"
+            f"  sky {_v(cam.view_up)}\n  look_at {_v(cam.focal_point)}\n}}\n")
+
+
+def _lights(scene: Scene) -> str:
+    cam = scene.camera
+    if not scene.lights:
+        return f"light_source {{ {_v(cam.position)} color rgb 1 }}\n"
+    out = []
+    for lt in scene.lights:
+        if lt.kind not in ("point", "directional"):
+            raise UserError(f"Unknown light kind '{lt.kind}'; use 'point' or 'directional'.")
+        col = np.asarray(lt.color) * lt.intensity
+        extra = f" parallel point_at {_v(cam.focal_point)}" if lt.kind == "directional" else ""
+        out.append(f"light_source {{ {_v(lt.position)} color rgb {_v(col)}{extra} }}")
+    return "\n".join(out) + "\n"
+
+
+def _checker_pigment(bg: Background, shift: str) -> str:
+    if bg.checker <= 0.0:
+        return f"pigment {{ {_srgb(bg.ground_color)} }}"
+    return (f"pigment {{ checker {_srgb(bg.ground_color)}, {_srgb(bg.ground_color2)}\n"
+            f"    scale {_f(bg.checker)} translate {shift} }}")
+
+
+def _background(scene: Scene) -> str:
+    bg = scene.background
+    e0, e1 = C.sky_elevations(scene.camera)
+    span = max(e1 - e0, 1e-6)
+    out = [f"sky_sphere {{\n  pigment {{\n    function {{ min(0.99999, max(0, (y - ({_f(e0)})) / "
+           f"{_f(span)})) }}\n    color_map {{ [0 {_srgb(bg.sky_bottom)}] [1 {_srgb(bg.sky_top)}] }}\n"
+           f"  }}\n}}\n"]
+    amb = _lin(C.GROUND_AMBIENT)
+    fin = f"finish {{ ambient {_f(amb)} diffuse {_f(1.0 - amb)} specular 0 }}"
+    c = bg.checker
+    # the planes lie in the middle of a checker cell along their normal, so that
+    # the colour is (floor(a / c) + floor(b / c)) mod 2 on them, as in the raster
+    if bg.ground_y is not None:
+        shift = _v((0.0, bg.ground_y - 0.5 * c, 0.0)) if c > 0 else "0"
+        out.append(f"plane {{ y, {_f(bg.ground_y)}\n  {_checker_pigment(bg, shift)}\n  {fin}\n}}\n")
+    if bg.backdrop_z is not None:
+        shift = _v((0.0, 0.0, bg.backdrop_z - 0.5 * c)) if c > 0 else "0"
+        out.append(f"plane {{ z, {_f(bg.backdrop_z)}\n  {_checker_pigment(bg, shift)}\n  {fin}\n}}\n")
+    return "".join(out)
+
+
+def _material(name: str, mat: Material) -> str:
+    rough = 1.0 / max(float(mat.specular_power), 1.0)
+    if mat.ior > 1.0:
+        a = np.asarray(mat.absorption, dtype=np.float64)
+        fade = ""
+        if np.max(a) > 0.0:
+            fd = 1.0 / float(np.max(a))
+            fade = (f"\n    fade_power 1001 fade_distance {_f(fd)} "
+                    f"fade_color rgb {_v(1.0 - a * fd)}")
+        return (f"#declare {name} = material {{\n"
+                f"  texture {{\n    pigment {{ rgbf <1, 1, 1, 1> }}\n"
+                f"    finish {{ ambient 0 diffuse 0 specular {_f(mat.specular)} roughness {_f(rough)}\n"
+                f"      reflection {{ 0, 1 fresnel on }} conserve_energy }}\n  }}\n"
+                f"  interior {{ ior {_f(mat.ior)}{fade} }}\n}}\n")
+    amb = _lin(C.SURFACE_AMBIENT)
+    return (f"#declare {name} = material {{\n"
+            f"  texture {{\n    pigment {{ srgbt <{', '.join(_f(x) for x in mat.color)}, "
+            f"{_f(1.0 - mat.opacity)}> }}\n"
+            f"    finish {{ ambient {_f(amb)} diffuse {_f(0.85)} specular {_f(mat.specular)} "
+            f"roughness {_f(rough)} }}\n  }}\n}}\n")
+
+
+def _mesh(layer: MeshLayer, mat_name: str) -> str:
+    pts = np.asarray(layer.points, dtype=np.float64)
+    faces = np.asarray(layer.faces, dtype=np.int64)
+    parts = [f"// layer {layer.name}: {len(pts)} vertices, {len(faces)} triangles\n",
+             f"mesh2 {{\n  vertex_vectors {{ {len(pts)},\n    {_vectors(pts)}\n  }}\n"]
+    if layer.normals is not None:
+        parts.append(f"  normal_vectors {{ {len(pts)},\n    {_vectors(layer.normals)}\n  }}\n")
+    parts.append(f"  face_indices {{ {len(faces)},\n    {_ivectors(faces)}\n  }}\n")
+    if layer.material.ior > 1.0:
+        parts.append("  inside_vector <0, 0, 1>\n")
+    parts.append(f"  material {{ {mat_name} }}\n}}\n")
+    return "".join(parts)
+
+
+def _spheres(layer: SphereLayer, mat_name: str) -> str:
+    centers = np.asarray(layer.centers, dtype=np.float64).reshape(-1, 3)
+    r = _f(layer.radius)
+    body = "\n".join(f"  sphere {{ {_v(c)}, {r} }}" for c in centers)
+    wrap = "union" if len(centers) > 1 else "object"
+    if len(centers) == 1:
+        body = f"  sphere {{ {_v(centers[0])}, {r} }}"
+    return (f"// layer {layer.name}: {len(centers)} spheres\n"
+            f"{wrap} {{\n{body}\n  material {{ {mat_name} }}\n}}\n")
+
+
+def write_df3(path: str | Path, density: np.ndarray) -> float:
+    """Write a density grid (nx, ny, nz) as a 16-bit DF3 file, normalised to its maximum.
+
+    DF3: a big-endian header of three uint16 sizes (nx, ny, nz), then the voxels
+    as big-endian unsigned integers, x varying fastest, then y, then z; POV-Ray
+    maps the grid onto the unit cube and reads ``value / 65535``. Returns the
+    maximum (the scale the values were divided by).
+    """
+    rho = np.asarray(density, dtype=np.float64)
+    if rho.ndim != 3 or min(rho.shape) < 1 or max(rho.shape) > 65535:
+        raise ValueError(f"a DF3 grid must be 3-D with sizes 1..65535, got shape {rho.shape}")
+    rmax = float(rho.max()) if rho.size else 0.0
+    scaled = np.zeros_like(rho) if rmax <= 0.0 else np.clip(rho / rmax, 0.0, 1.0)
+    voxels = np.round(scaled * 65535.0).astype(">u2").transpose(2, 1, 0)  # z, y, x (x fastest)
+    from sim.io import atomic_path
+
+    with atomic_path(path, suffix=".df3") as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write(struct.pack(">3H", *rho.shape))
+            fh.write(np.ascontiguousarray(voxels).tobytes())
+    return rmax
+
+
+def read_df3(path: str | Path) -> np.ndarray:
+    """Read a 16-bit DF3 file back as (nx, ny, nz) values in [0, 1]."""
+    raw = Path(path).read_bytes()
+    nx, ny, nz = struct.unpack(">3H", raw[:6])
+    vox = np.frombuffer(raw[6:], dtype=">u2").reshape(nz, ny, nx).transpose(2, 1, 0)
+    return vox.astype(np.float64) / 65535.0
+
+
+def _media(scene: Scene, layer: VolumeLayer, df3_name: str, rmax: float) -> str:
+    """A scattering medium over the grid; the box spans the cells (half a cell beyond
+    the outer cell centres), the DF3's unit cube scaled onto it."""
+    o = np.asarray(layer.origin, dtype=np.float64)
+    s = np.asarray(layer.spacing, dtype=np.float64)
+    n = np.asarray(layer.shape, dtype=np.float64)
+    lo, size = o - 0.5 * s, n * s
+    mat = layer.material
+    sigma_t = float(layer.extinction) * rmax                       # 1/m at the densest cell
+    scat = np.clip(np.asarray(mat.scattering, dtype=np.float64), 0.0, 1.0)
+    emis = _srgb_to_linear(np.asarray(mat.color) * C.MIST_AMBIENT) * sigma_t
+    absorb = sigma_t * (1.0 - scat)
+    # POV-Ray's isotropic phase function returns about the light's own radiance
+    # from a thick medium; only the MIST_DIRECT share is scattered towards the
+    # eye, the rest of the scattering extinction is kept by 'extinction'
+    frac = C.MIST_DIRECT
+    return (f"// layer {layer.name}: {layer.shape} cells, peak extinction {_f(sigma_t)} 1/m\n"
+            f"box {{ {_v(lo)}, {_v(lo + size)}\n  hollow\n  pigment {{ rgbt 1 }}\n"
+            f"  interior {{ media {{\n"
+            f"    method 3 intervals 1 samples Mist_Samples\n"
+            f"    aa_level Mist_AA_Level aa_threshold Mist_AA_Threshold\n"
+            f"    scattering {{ 1, rgb {_v(frac * sigma_t * scat)} extinction {_f(1.0 / frac)} }}\n"
+            f"    absorption rgb {_v(absorb)}\n"
+            f"    emission rgb {_v(emis)}\n"
+            f"    density {{ density_file df3 \"{df3_name}\" interpolate 1\n"
+            f"      scale {_v(size)} translate {_v(lo)} }}\n"
+            f"  }} }}\n}}\n")
+
+
+def scene_text(scene: Scene, width: int, height: int, df3: dict[str, float] | None = None) -> str:
+    """The ``scene.pov`` text; ``df3`` maps each drawn volume's DF3 file name to its
+    density maximum (written beside it by :func:`write_scene`)."""
+    q = QUALITY["final"]
+    head = ("// Written by mistviz.backends.povray; render with: povray scene.ini\n"
+            "#version 3.7;\n"
+            f"#ifndef (Max_Trace) #declare Max_Trace = {q.max_trace_level}; #end\n"
+            f"#ifndef (Mist_Samples) #declare Mist_Samples = {q.media_samples}; #end\n"
+            f"#ifndef (Mist_AA_Level) #declare Mist_AA_Level = {q.media_aa_level}; #end\n"
+            f"#ifndef (Mist_AA_Threshold) #declare Mist_AA_Threshold = {q.media_aa_threshold}; #end\n"
+            "global_settings { assumed_gamma 1.0 max_trace_level Max_Trace adc_bailout 1/255\n"
+            "  ambient_light rgb 1 }\n\n")
+    parts = [head, _camera(scene, width, height), _lights(scene), "\n", _background(scene)]
+    k = 0
+    for layer in scene.meshes:
+        if C.enabled(scene, layer.name) and len(layer.faces):
+            name = f"M_{layer.name}_{k}"
+            parts += ["\n", _material(name, layer.material), _mesh(layer, name)]
+            k += 1
+    for layer in scene.spheres:
+        if C.enabled(scene, layer.name) and len(np.asarray(layer.centers).reshape(-1, 3)):
+            name = f"M_{layer.name}_{k}"
+            parts += ["\n", _material(name, layer.material), _spheres(layer, name)]
+            k += 1
+    for fname, (layer, rmax) in (df3 or {}).items():
+        parts += ["\n", _media(scene, layer, fname, rmax)]
+    return "".join(parts)
+
+
+def ini_text(width: int, height: int, quality: str) -> str:
+    q = QUALITY[C.check_quality(quality)]
+    lines = ["; Written by mistviz.backends.povray: povray scene.ini",
+             "Input_File_Name=scene.pov", "Output_File_Name=image.png", "Output_File_Type=N",
+             "Output_Alpha=off", "Bits_Per_Color=8", "File_Gamma=sRGB",
+             f"Width={width}", f"Height={height}", "Display=off", "Pause_When_Done=off",
+             "Verbose=on", "Jitter=off",
+             f"Antialias={'on' if q.antialias else 'off'}",
+             f"Antialias_Threshold={q.aa_threshold}", f"Antialias_Depth={q.aa_depth}",
+             "Sampling_Method=1",
+             f"Declare=Max_Trace={q.max_trace_level}",
+             f"Declare=Mist_Samples={q.media_samples}",
+             f"Declare=Mist_AA_Level={q.media_aa_level}",
+             f"Declare=Mist_AA_Threshold={q.media_aa_threshold}"]
+    return "\n".join(lines) + "\n"
+
+
+def write_scene(scene: Scene, folder: str | Path, *, width: int = 640, height: int = 480,
+                quality: str = "draft", settings: Quality | None = None) -> Path:
+    """Write ``scene.pov``, ``mist.df3`` (when a mist is drawn) and ``scene.ini`` into
+    ``folder``; returns the path of ``scene.ini``. ``settings`` overrides the preset."""
+    from sim.io import write_text_atomic
+
+    C.check_quality(quality)
+    width, height = C.check_size(width, height)
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"Cannot create the scene folder '{folder}' ({exc.strerror}); "
+                        f"choose a writable output.") from None
+    df3: dict[str, tuple[VolumeLayer, float]] = {}
+    drawn = [v for v in scene.volumes
+             if C.enabled(scene, v.name) and np.size(v.density) and np.any(np.asarray(v.density) > 0)]
+    for i, layer in enumerate(drawn):
+        fname = "mist.df3" if i == 0 else f"mist_{i}.df3"
+        df3[fname] = (layer, write_df3(folder / fname, layer.density))
+    for stale in folder.glob("mist*.df3"):
+        if stale.name not in df3:
+            stale.unlink()
+    write_text_atomic(folder / "scene.pov", scene_text(scene, width, height, df3))
+    ini = ini_text(width, height, quality)
+    if settings is not None:
+        ini = _override(ini, settings)
+    write_text_atomic(folder / "scene.ini", ini)
+    return folder / "scene.ini"
+
+
+def _override(ini: str, q: Quality) -> str:
+    new = {"Antialias": "on" if q.antialias else "off", "Antialias_Threshold": str(q.aa_threshold),
+           "Antialias_Depth": str(q.aa_depth)}
+    decl = {"Max_Trace": q.max_trace_level, "Mist_Samples": q.media_samples,
+            "Mist_AA_Level": q.media_aa_level, "Mist_AA_Threshold": q.media_aa_threshold}
+    out = []
+    for line in ini.splitlines():
+        key = line.split("=", 1)[0]
+        if key in new:
+            line = f"{key}={new[key]}"
+        elif key == "Declare":
+            name = line.split("=", 2)[1]
+            if name in decl:
+                line = f"Declare={name}={decl[name]}"
+        out.append(line)
+    return "\n".join(out) + "\n"
+
+
+_PROGRESS = re.compile(rb"Rendered (\d+) of (\d+) pixels")
+
+
+def run_povray(folder: str | Path, output_name: str = "image.png", *, timeout_s: float | None = None,
+               progress: bool = False, threads: int | None = None) -> dict:
+    """Run ``povray scene.ini +O<output_name>`` in ``folder``; returns timings.
+
+    Raises :class:`UserError` when POV-Ray is missing or runs past ``timeout_s``,
+    and :class:`RuntimeError` with the end of its messages when it fails.
+    """
+    exe = povray_executable()
+    folder = Path(folder)
+    cmd = [exe, "scene.ini", f"+O{output_name}"]
+    if threads:
+        cmd.append(f"+WT{int(threads)}")
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=100, unit="%", desc="POV-Ray", leave=False)
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, cwd=folder, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env={**os.environ, "POV_NO_DISPLAY": "1"})
+    chunks: list[bytes] = []
+
+    def pump() -> None:
+        done = 0
+        for chunk in iter(lambda: proc.stderr.read1(4096), b""):
+            chunks.append(chunk)
+            if bar is not None:
+                hits = _PROGRESS.findall(chunk)
+                if hits:
+                    a, b = (int(x) for x in hits[-1])
+                    pct = int(100 * a / max(b, 1))
+                    if pct > done:
+                        bar.update(pct - done)
+                        done = pct
+
+    reader = threading.Thread(target=pump, daemon=True)
+    reader.start()
+    try:
+        proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        raise UserError(f"POV-Ray did not finish within {timeout_s:g} s; use --quality draft, a "
+                        f"smaller image or a longer timeout.") from None
+    finally:
+        reader.join(timeout=5)
+        proc.stdout.close()
+        proc.stderr.close()
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+    log = b"".join(chunks).decode(errors="replace")
+    if proc.returncode != 0 or not (folder / output_name).is_file():
+        tail = "\n".join(line for line in log.replace("\r", "\n").splitlines()[-15:] if line.strip())
+        raise RuntimeError(f"POV-Ray failed (exit {proc.returncode}) in {folder}:\n{tail}")
+    return {"wall_s": wall, "log": log}
+
+
+def render(scene: Scene, out_png: str | Path, *, width: int = 640, height: int = 480,
+           quality: str = "draft", timeout_s: float | None = None, progress: bool = False,
+           settings: Quality | None = None, threads: int | None = None) -> Path:
+    """Write the scene folder beside ``out_png`` and ray-trace it into ``out_png``.
+
+    The image is rendered to a temporary name inside the scene folder and then
+    renamed, so a failed or interrupted render leaves no half image.
+    """
+    out = C.check_output(out_png)
+    povray_executable()
+    folder = scene_folder(out)
+    write_scene(scene, folder, width=width, height=height, quality=quality, settings=settings)
+    tmp_name = f".render-{os.getpid()}.png"
+    try:
+        run_povray(folder, tmp_name, timeout_s=timeout_s, progress=progress, threads=threads)
+        os.replace(folder / tmp_name, out)
+    finally:
+        (folder / tmp_name).unlink(missing_ok=True)
+    return out

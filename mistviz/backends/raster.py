@@ -1,0 +1,277 @@
+"""Offscreen raster backend (PyVista / VTK; OSMesa when installed, else EGL or default).
+
+What it draws, from a :class:`mistviz.scene.Scene`:
+
+- the sky as a screen gradient from ``sky_bottom`` to ``sky_top``;
+- the ground (``y = ground_y``) and the backdrop (``z = backdrop_z``) as large
+  planes with a repeating checker texture of square size ``checker``;
+- each mesh layer smooth-shaded with its own point normals; water (``ior > 1``)
+  is translucent with a specular highlight. A raster cannot bend rays: the
+  background behind the water shows through it tinted, not displaced;
+- sphere layers as glyph spheres with the same material;
+- volume layers by ray casting the density grid with the opacity a path of
+  length ``u`` through density ``rho`` has, ``alpha = 1 - exp(-extinction * rho * u)``
+  per unit distance ``u`` (the grid spacing), and the colour of
+  :func:`mistviz.backends.common.mist_color` (emission-absorption, no shading).
+
+Translucent actors are drawn in plain order: depth peeling would hide them
+unless multisampling is off, and it adds nothing to a few layers. Output is
+deterministic for a given scene and size (one thread of llvmpipe or OSMesa
+rasterises the same triangles the same way every time).
+
+Quality presets: ``draft`` renders at the output size, ``final`` at twice the
+size and averages 2x2 pixel blocks (supersampling antialiasing).
+
+The OpenGL window class is chosen before VTK's rendering modules load:
+``vtkOSOpenGLRenderWindow`` (offscreen Mesa) when ``libOSMesa`` is installed,
+otherwise VTK's default (EGL on a headless machine). Setting OSMesa without
+the library crashes the process, so it is only set after the library is found.
+"""
+
+from __future__ import annotations
+
+import ctypes.util
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from sim.errors import UserError
+
+from ..scene import Background, Material, Scene
+from . import common as C
+
+SUPERSAMPLE = {"draft": 1, "final": 2}
+SPHERE_RES = ((200, 20, 14), (2000, 12, 8), (None, 8, 6))  # (max count, theta, phi)
+OPACITY_SAMPLES = 33
+_WINDOW_ENV = "VTK_DEFAULT_OPENGL_WINDOW"
+
+
+def osmesa_available() -> bool:
+    """Whether the OSMesa library (Debian ``libosmesa6``) can be loaded."""
+    return ctypes.util.find_library("OSMesa") is not None
+
+
+def _setup_offscreen() -> None:
+    """Pick the offscreen OpenGL window before ``vtkRenderingOpenGL2`` loads."""
+    if "vtkmodules.vtkRenderingOpenGL2" in sys.modules or _WINDOW_ENV in os.environ:
+        return
+    if osmesa_available():
+        os.environ[_WINDOW_ENV] = "vtkOSOpenGLRenderWindow"
+
+
+def _pv():
+    _setup_offscreen()
+    import pyvista as pv
+
+    return pv
+
+
+def _checker_texture(pv, bg: Background):
+    n = C.CHECKER_TEXELS
+    i = np.arange(2 * n) // n
+    # numpy row 0 is the top of the texture (t = 1): the square at s, t < 0.5 is
+    # in the bottom-left corner of the array, and it takes the first colour
+    second = (i[:, None] + i[None, :]) % 2 == 0
+    img = np.empty((2 * n, 2 * n, 3), dtype=np.uint8)
+    img[~second] = np.round(np.asarray(bg.ground_color) * 255)
+    img[second] = np.round(np.asarray(bg.ground_color2) * 255)
+    tex = pv.Texture(img)
+    tex.repeat = True
+    tex.interpolate = True
+    tex.mipmap = True
+    return tex
+
+
+def _plane(pv, axis: int, level: float, centre: np.ndarray, half: float, checker: float):
+    """A square plane normal to ``axis`` at ``level`` with texture coordinates
+    ``(a, b) / (2 checker)`` in world units, so that the checker square
+    ``(floor(a / checker) + floor(b / checker))`` even takes the first colour."""
+    a_ax, b_ax = {1: (0, 2), 2: (0, 1)}[axis]
+    lo_a, hi_a = centre[a_ax] - half, centre[a_ax] + half
+    lo_b, hi_b = centre[b_ax] - half, centre[b_ax] + half
+    pts = np.zeros((4, 3))
+    pts[:, axis] = level
+    pts[:, a_ax] = [lo_a, hi_a, hi_a, lo_a]
+    pts[:, b_ax] = [lo_b, lo_b, hi_b, hi_b]
+    mesh = pv.PolyData(pts, faces=np.array([4, 0, 1, 2, 3]))
+    if checker > 0.0:
+        mesh.active_texture_coordinates = np.column_stack([pts[:, a_ax], pts[:, b_ax]]) / (2.0 * checker)
+    normal = np.zeros(3)
+    normal[axis] = 1.0
+    mesh.point_data["Normals"] = np.tile(normal, (4, 1))
+    mesh.point_data.active_normals_name = "Normals"
+    return mesh
+
+
+def _add_background(pv, pl, scene: Scene) -> None:
+    bg = scene.background
+    pl.set_background(bg.sky_bottom, top=bg.sky_top)
+    if bg.ground_y is None and bg.backdrop_z is None:
+        return
+    diag = C.scene_diagonal(scene)
+    centre = np.asarray(scene.camera.focal_point, dtype=np.float64)
+    half = C.EXTENT_FACTOR * diag
+    tex = _checker_texture(pv, bg) if bg.checker > 0.0 else None
+    planes = []
+    if bg.ground_y is not None:
+        planes.append(_plane(pv, 1, bg.ground_y, centre, half, bg.checker))
+    if bg.backdrop_z is not None:
+        c = centre.copy()
+        if bg.ground_y is not None:
+            c[1] = bg.ground_y + half  # the wall stands on the ground
+        planes.append(_plane(pv, 2, bg.backdrop_z, c, half, bg.checker))
+    for mesh in planes:
+        kw = dict(texture=tex) if tex is not None else dict(color=bg.ground_color)
+        pl.add_mesh(mesh, ambient=C.GROUND_AMBIENT, diffuse=C.GROUND_DIFFUSE, specular=0.0,
+                    smooth_shading=False, lighting=True, **kw)
+
+
+def _material_kw(mat: Material) -> dict:
+    refracting = mat.ior > 1.0
+    return dict(color=mat.color, opacity=float(mat.opacity),
+                ambient=C.SURFACE_AMBIENT, diffuse=0.55 if refracting else 0.85,
+                specular=float(mat.specular), specular_power=float(mat.specular_power))
+
+
+def _add_meshes(pv, pl, scene: Scene) -> None:
+    for layer in scene.meshes:
+        if not C.enabled(scene, layer.name) or len(layer.faces) == 0:
+            continue
+        faces = np.asarray(layer.faces, dtype=np.int64)
+        cells = np.column_stack([np.full(len(faces), 3, dtype=np.int64), faces]).ravel()
+        mesh = pv.PolyData(np.asarray(layer.points, dtype=np.float64), faces=cells)
+        if layer.normals is not None:
+            mesh.point_data["Normals"] = np.asarray(layer.normals, dtype=np.float64)
+            mesh.point_data.active_normals_name = "Normals"
+        actor = pl.add_mesh(mesh, smooth_shading=False, **_material_kw(layer.material))
+        if layer.normals is not None:
+            actor.prop.interpolation = "phong"
+
+
+def _sphere_res(count: int) -> tuple[int, int]:
+    for limit, theta, phi in SPHERE_RES:
+        if limit is None or count <= limit:
+            return theta, phi
+    return SPHERE_RES[-1][1:]
+
+
+def _add_spheres(pv, pl, scene: Scene) -> None:
+    for layer in scene.spheres:
+        centers = np.asarray(layer.centers, dtype=np.float64).reshape(-1, 3)
+        if not C.enabled(scene, layer.name) or len(centers) == 0:
+            continue
+        theta, phi = _sphere_res(len(centers))
+        ball = pv.Sphere(radius=float(layer.radius), theta_resolution=theta, phi_resolution=phi)
+        glyphs = pv.PolyData(centers).glyph(geom=ball, scale=False, orient=False)
+        actor = pl.add_mesh(glyphs, smooth_shading=False, **_material_kw(layer.material))
+        actor.prop.interpolation = "phong"
+
+
+def _add_volumes(pv, pl, scene: Scene) -> None:
+    import vtkmodules.vtkRenderingCore as rc
+    import vtkmodules.vtkRenderingVolumeOpenGL2  # noqa: F401 - registers the GPU mapper
+    from vtkmodules.vtkCommonDataModel import vtkPiecewiseFunction
+    from vtkmodules.vtkRenderingCore import vtkColorTransferFunction
+
+    for layer in scene.volumes:
+        rho = np.asarray(layer.density, dtype=np.float32)
+        if not C.enabled(scene, layer.name) or rho.size == 0 or not np.any(rho > 0):
+            continue
+        grid = pv.ImageData(dimensions=rho.shape, spacing=layer.spacing, origin=layer.origin)
+        grid.point_data["density"] = rho.ravel(order="F")
+        grid.point_data.active_scalars_name = "density"
+        u = float(min(layer.spacing))
+        rmax = float(rho.max())
+        otf = vtkPiecewiseFunction()
+        for r in np.linspace(0.0, rmax, OPACITY_SAMPLES):
+            otf.AddPoint(float(r), float(1.0 - np.exp(-layer.extinction * r * u)))
+        col = C.mist_color(scene, layer.material.color)
+        ctf = vtkColorTransferFunction()
+        ctf.AddRGBPoint(0.0, *col)
+        ctf.AddRGBPoint(rmax, *col)
+        prop = rc.vtkVolumeProperty()
+        prop.SetScalarOpacity(otf)
+        prop.SetColor(ctf)
+        prop.SetScalarOpacityUnitDistance(u)
+        prop.SetInterpolationTypeToLinear()
+        prop.ShadeOff()
+        mapper = vtkmodules.vtkRenderingVolumeOpenGL2.vtkOpenGLGPUVolumeRayCastMapper()
+        mapper.SetInputData(grid)
+        mapper.SetSampleDistance(0.5 * u)
+        mapper.SetAutoAdjustSampleDistances(False)
+        mapper.SetUseJittering(False)
+        vol = rc.vtkVolume()
+        vol.SetMapper(mapper)
+        vol.SetProperty(prop)
+        pl.add_actor(vol, reset_camera=False, render=False)
+
+
+def _add_lights(pv, pl, scene: Scene) -> None:
+    cam = scene.camera
+    if not scene.lights:
+        pl.add_light(pv.Light(light_type="headlight"))
+        return
+    for lt in scene.lights:
+        if lt.kind not in ("point", "directional"):
+            raise UserError(f"Unknown light kind '{lt.kind}'; use 'point' or 'directional'.")
+        light = pv.Light(position=lt.position, focal_point=cam.focal_point, color=lt.color,
+                         intensity=float(lt.intensity), light_type="scene light",
+                         positional=lt.kind == "point")
+        if lt.kind == "point":
+            light.cone_angle = 180.0
+        pl.add_light(light)
+
+
+def _build(pv, scene: Scene, width: int, height: int, *, off_screen: bool):
+    pl = pv.Plotter(off_screen=off_screen, window_size=(width, height), lighting="none")
+    pl.disable_anti_aliasing()
+    _add_background(pv, pl, scene)
+    _add_meshes(pv, pl, scene)
+    _add_spheres(pv, pl, scene)
+    _add_volumes(pv, pl, scene)
+    _add_lights(pv, pl, scene)
+    cam = scene.camera
+    pl.camera.position = cam.position
+    pl.camera.focal_point = cam.focal_point
+    pl.camera.up = cam.view_up
+    pl.camera.view_angle = cam.view_angle
+    pl.reset_camera_clipping_range()
+    return pl
+
+
+def render_array(scene: Scene, width: int = 640, height: int = 480,
+                 quality: str = "draft") -> np.ndarray:
+    """Render ``scene`` offscreen; returns an (height, width, 3) uint8 image."""
+    C.check_quality(quality)
+    width, height = C.check_size(width, height)
+    s = SUPERSAMPLE[quality]
+    pv = _pv()
+    pl = _build(pv, scene, width * s, height * s, off_screen=True)
+    try:
+        img = np.asarray(pl.screenshot(return_img=True, window_size=(width * s, height * s)))[..., :3]
+    finally:
+        pl.close()
+    if s > 1:
+        img = img.reshape(height, s, width, s, 3).astype(np.float64).mean(axis=(1, 3))
+        img = np.round(img).astype(np.uint8)
+    return img
+
+
+def render(scene: Scene, out_png: str | Path, *, width: int = 640, height: int = 480,
+           quality: str = "draft", **_ignored) -> Path:
+    """Render ``scene`` to the PNG ``out_png`` (written atomically); returns its path."""
+    out = C.check_output(out_png)
+    return C.save_png(render_array(scene, width, height, quality), out)
+
+
+def show(scene: Scene, *, width: int = 1024, height: int = 768) -> None:
+    """Open an interactive window on ``scene`` (needs a display)."""
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise UserError("No display is available for an interactive preview; render to a PNG "
+                        "with 'python -m mistviz render' instead.")
+    import pyvista as pv
+
+    pl = _build(pv, scene, width, height, off_screen=False)
+    pl.show()
