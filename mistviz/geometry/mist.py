@@ -1,0 +1,265 @@
+"""Mist: the SPS cloud of every isolated particle, and its density grid.
+
+Each isolated MPS particle is the centre of mass of a cloud of mist particles
+(SPEC section 3; Gotoh et al. 2003). The cloud of a particle of isolation age
+``a`` is the stored SPS cloud of ``mist.npz`` at that age.
+
+Cloud of one isolated particle
+------------------------------
+1. Age: the positions of each mist particle are interpolated linearly between
+   the two stored ages around ``a`` (clamped to the first and last stored
+   ages). A mist particle that is NaN at either age is left out.
+2. Side: the ``front`` cloud (the upper surface of the nappe) or the ``back``
+   one (the lower surface). With the jet direction ``t`` at ``theta`` below
+   the horizontal, running to ``+x`` or ``-x`` as the mean horizontal velocity
+   of the water, and ``n_up`` the normal of ``t`` that points upwards, a
+   particle is on the front side when ``(p - q) . n_up >= 0``, ``q`` its
+   nearest water particle (bulk or surface): it lies above the sheet.
+3. Frame: jet ``x`` -> ``t``, jet ``y`` (into the air) -> ``n_up`` (front) or
+   ``-n_up`` (back), jet ``z`` -> ``z`` (for a jet running to ``+x`` this is
+   ``sim.mist.io.jet_to_plane``); each row's cloud is mirrored in ``z`` or not
+   at random (step 6), which the spanwise symmetry of the model allows.
+4. Centre: the cloud is shifted so that its centre of mass is the particle.
+5. Rows: the cloud is placed in ``rows`` rows across the slab (default 4),
+   row ``k`` at ``z_k = -D/2 + (k + 1/2) D / rows`` plus a jitter of up to a
+   quarter of the row spacing.
+6. Subset: at most ``points_per_cloud`` mist particles per row, a window of a
+   fixed seeded permutation of the cloud, whose start (and a mirror in z) is
+   drawn from a hash of the particle id, the row and the seed, never from the
+   frame, so a cloud does not flicker in an animation. Each drawn point
+   stands for ``weight * N / m`` real droplets (``N`` stored, ``m`` drawn), so
+   each row represents the ``N * weight`` droplets of one cloud.
+
+Fallback without ``mist.npz``: an isotropic Gaussian cloud (:func:`fallback_clouds`)
+of standard deviation ``sqrt(2 K a)`` per axis, ``K = 5e-4 m^2/s`` (a turbulent
+diffusivity of the order ``0.1 u* delta`` of the paper's boundary layer),
+holding the droplets of one particle's volume, ``(d / d_m)^3`` with
+``d_m = 0.2 mm`` (SPEC: 15,625 for d = 5 mm); a warning says so.
+
+Density grid: cloud-in-cell deposition of the weighted points on nodes
+``origin + (i, j, k) * spacing``, divided by the cell volume: droplets per
+m^3, so ``sum(density) * spacing^3`` is the number of droplets represented.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from sim.errors import UserError
+
+from .hashing import uniform, normal
+from .kernels import deposit_cic
+
+REQUIRED_KEYS = ("ages", "front", "back", "theta", "weight", "d_m")
+FALLBACK_DIFFUSIVITY = 5e-4   # m^2/s
+FALLBACK_D_M = 0.2e-3         # m
+Q_EXT = 2.0                   # extinction efficiency of droplets >> wavelength
+_S_ROW, _S_START, _S_FLIP, _S_PERM, _S_FB = 21, 22, 23, 24, 25
+
+
+def load_mist(source) -> dict:
+    """The mist cloud file as a dict of arrays (contract keys of ``mist.npz``).
+
+    ``source`` is a path or an already read mapping. A path is read with
+    ``sim.mist.io.read_mist`` when that module is present, else with
+    :func:`numpy.load`. Raises :class:`UserError` for a missing or bad file.
+    """
+    if isinstance(source, (str, Path)):
+        path = Path(source)
+        if not path.is_file():
+            raise UserError(f"Mist file '{path}' does not exist; run 'python -m sim mist' or leave out the mist.")
+        try:
+            from sim.mist.io import read_mist
+        except ImportError:
+            read_mist = None
+        try:
+            if read_mist is not None:
+                data = read_mist(path)
+            else:
+                with np.load(path, allow_pickle=False) as z:
+                    data = {k: z[k] for k in z.files}
+        except UserError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - any failure to read is a bad file
+            raise UserError(f"'{path}' is not a readable mist file ({exc}); re-run 'python -m sim mist'.") from None
+        name = str(path)
+    else:
+        data, name = source, "the mist data"
+    if not isinstance(data, dict):
+        data = {k: getattr(data, k) for k in REQUIRED_KEYS if hasattr(data, k)}
+    missing = [k for k in REQUIRED_KEYS if k not in data]
+    if missing:
+        raise UserError(f"{name} lacks {', '.join(missing)}; re-run 'python -m sim mist'.")
+    out = dict(data)
+    out["ages"] = np.asarray(data["ages"], dtype=np.float64).reshape(-1)
+    for k in ("front", "back"):
+        out[k] = np.asarray(data[k], dtype=np.float64)
+        if out[k].ndim != 3 or out[k].shape[0] != len(out["ages"]) or out[k].shape[2] != 3:
+            raise UserError(f"{name}: '{k}' must have shape (len(ages), N, 3); re-run 'python -m sim mist'.")
+    if out["front"].shape != out["back"].shape:
+        raise UserError(f"{name}: 'front' and 'back' differ in shape; re-run 'python -m sim mist'.")
+    if len(out["ages"]) == 0 or np.any(np.diff(out["ages"]) <= 0):
+        raise UserError(f"{name}: 'ages' must be non-empty and increasing; re-run 'python -m sim mist'.")
+    for k in ("theta", "weight", "d_m"):
+        out[k] = float(np.asarray(data[k]))
+    return out
+
+
+def extinction_cross_section(d_m: float) -> float:
+    """``Q_ext * pi d_m^2 / 4`` (m^2), ``Q_ext = 2`` for droplets much larger
+    than the wavelength (the extinction paradox)."""
+    return Q_EXT * np.pi * d_m * d_m / 4.0
+
+
+def jet_axes(theta_deg: float, flow_sign: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Jet direction ``t`` and its upward normal ``n_up`` in the x-y plane."""
+    th = np.radians(theta_deg)
+    s = 1.0 if flow_sign >= 0 else -1.0
+    t = np.array([s * np.cos(th), -np.sin(th)])
+    n_up = np.array([-t[1], t[0]]) if t[0] >= 0 else np.array([t[1], -t[0]])
+    return t, n_up
+
+
+def front_side(iso_pos: np.ndarray, water_pos: np.ndarray, n_up: np.ndarray) -> np.ndarray:
+    """True where an isolated particle lies above (on the ``n_up`` side of)
+    its nearest water particle (step 2 of the module docstring)."""
+    iso_pos = np.asarray(iso_pos, dtype=np.float64).reshape(-1, 2)
+    if len(water_pos) == 0 or len(iso_pos) == 0:
+        return np.ones(len(iso_pos), dtype=bool)
+    from scipy.spatial import cKDTree
+
+    _, j = cKDTree(water_pos).query(iso_pos)
+    return (iso_pos - water_pos[j]) @ n_up >= 0.0
+
+
+def _rows_z(ids, rows, depth, seed):
+    k = np.arange(rows)[None, :]
+    dz = depth / rows
+    return -0.5 * depth + (k + 0.5) * dz + 0.25 * dz * (2 * uniform(seed, _S_ROW, ids[:, None], k) - 1)
+
+
+def place_clouds(iso_pos, iso_age, iso_id, mist: dict, *, depth: float, rows: int = 4, seed: int = 0,
+                 points_per_cloud: int = 256, flow_sign: float = 1.0, water_pos=None):
+    """Mist points of all isolated particles (module docstring, steps 1-6).
+
+    Parameters
+    ----------
+    iso_pos : (I, 2) m.  iso_age : (I,) s.  iso_id : (I,) particle ids.
+    mist : :func:`load_mist` output.  depth : slab depth (m).
+    rows : rows across the slab.  seed : the scene seed.
+    points_per_cloud : most mist particles drawn per cloud and row.
+    flow_sign : +1 when the jet runs to +x, -1 to -x.
+    water_pos : (W, 2) bulk and surface particles, for the side test.
+
+    Returns
+    -------
+    points : (P, 3) m.  weights : (P,) real droplets per point.
+    side : (I,) bool, True for the front cloud.
+    """
+    iso_pos = np.asarray(iso_pos, dtype=np.float64).reshape(-1, 2)
+    iso_age = np.asarray(iso_age, dtype=np.float64).reshape(-1)
+    ids = np.asarray(iso_id, dtype=np.int64).reshape(-1)
+    ages = mist["ages"]
+    S = np.stack([mist["front"], mist["back"]])              # (2, K, N, 3)
+    K, N = S.shape[1], S.shape[2]
+    t, n_up = jet_axes(mist["theta"], flow_sign)
+    front = front_side(iso_pos, np.zeros((0, 2)) if water_pos is None else water_pos, n_up)
+    I = len(iso_pos)
+    if I == 0 or N == 0:
+        return np.zeros((0, 3)), np.zeros(0), front
+    m = int(min(points_per_cloud, N))
+    # ages -> bracketing stored ages and weights (clamped)
+    a = np.clip(np.nan_to_num(iso_age, nan=0.0), ages[0], ages[-1])
+    if K == 1:
+        k0 = np.zeros(I, dtype=np.int64)
+        f = np.zeros(I)
+    else:
+        k0 = np.clip(np.searchsorted(ages, a, side="right") - 1, 0, K - 2)
+        f = (a - ages[k0]) / (ages[k0 + 1] - ages[k0])
+    k1 = np.minimum(k0 + 1, K - 1)
+    perm = np.argsort(uniform(seed, _S_PERM, np.arange(N)), kind="stable")
+    r = np.arange(rows)
+    start = np.floor(uniform(seed, _S_START, ids[:, None], r[None, :]) * N).astype(np.int64)  # (I, rows)
+    idx = perm[(start[:, :, None] + np.arange(m)[None, None, :]) % N]                      # (I, rows, m)
+    side = np.where(front, 0, 1)[:, None, None]
+    P0 = S[side, k0[:, None, None], idx]                                                     # (I, rows, m, 3)
+    P1 = S[side, k1[:, None, None], idx]
+    P = (1 - f)[:, None, None, None] * P0 + f[:, None, None, None] * P1
+    valid = np.isfinite(P).all(axis=-1)
+    cnt = valid.sum(axis=-1, keepdims=True)
+    Pz = np.where(valid[..., None], P, 0.0)
+    centre = Pz.sum(axis=2, keepdims=True) / np.maximum(cnt, 1)[..., None]
+    off = P - centre
+    yax = np.where(front[:, None], n_up[None, :], -n_up[None, :])                             # (I, 2)
+    flip = np.where(uniform(seed, _S_FLIP, ids[:, None], r[None, :]) < 0.5, 1.0, -1.0)      # (I, rows)
+    x = iso_pos[:, None, None, 0] + off[..., 0] * t[0] + off[..., 1] * yax[:, None, None, 0]
+    y = iso_pos[:, None, None, 1] + off[..., 0] * t[1] + off[..., 1] * yax[:, None, None, 1]
+    z = _rows_z(ids, rows, depth, seed)[:, :, None] + off[..., 2] * flip[:, :, None]
+    pts = np.stack([x, y, z], axis=-1)[valid]
+    w = np.full(len(pts), float(mist["weight"]) * N / m)
+    return pts, w, front
+
+
+def fallback_clouds(iso_pos, iso_age, iso_id, *, d: float, depth: float, rows: int = 4, seed: int = 0,
+                    points_per_cloud: int = 256):
+    """Isotropic Gaussian clouds for scenes without ``mist.npz`` (module docstring).
+
+    Returns
+    -------
+    points : (P, 3) m.  weights : (P,) droplets per point, ``(d / d_m)^3 / m``
+    each, ``d_m = FALLBACK_D_M``.
+    """
+    iso_pos = np.asarray(iso_pos, dtype=np.float64).reshape(-1, 2)
+    ids = np.asarray(iso_id, dtype=np.int64).reshape(-1)
+    age = np.maximum(np.nan_to_num(np.asarray(iso_age, dtype=np.float64).reshape(-1), nan=0.0), 0.0)
+    I, m = len(iso_pos), int(points_per_cloud)
+    if I == 0:
+        return np.zeros((0, 3)), np.zeros(0)
+    sd = np.sqrt(2.0 * FALLBACK_DIFFUSIVITY * age)[:, None, None, None]
+    key = (ids[:, None, None, None], np.arange(rows)[None, :, None, None],
+           np.arange(m)[None, None, :, None], np.arange(3)[None, None, None, :])
+    off = sd * normal(seed, _S_FB, *key)                                                     # (I, rows, m, 3)
+    off -= off.mean(axis=2, keepdims=True)
+    z0 = _rows_z(ids, rows, depth, seed)
+    pts = np.empty_like(off)
+    pts[..., 0] = iso_pos[:, None, None, 0] + off[..., 0]
+    pts[..., 1] = iso_pos[:, None, None, 1] + off[..., 1]
+    pts[..., 2] = z0[:, :, None] + off[..., 2]
+    pts = pts.reshape(-1, 3)
+    return pts, np.full(len(pts), (d / FALLBACK_D_M) ** 3 / m)
+
+
+def density_grid(points: np.ndarray, weights: np.ndarray, *, spacing: float | None = None,
+                 min_spacing: float = 1e-3, max_cells: int = 2**21):
+    """Droplet number density (1/m^3) on a grid that holds every point.
+
+    Parameters
+    ----------
+    points : (P, 3) m.  weights : (P,) droplets per point.
+    spacing : node spacing (m); None picks the finest spacing not below
+        ``min_spacing`` that keeps the grid under ``max_cells`` nodes.
+
+    Returns
+    -------
+    density : (nx, ny, nz) float32;  origin : 3-tuple (m);  spacing : float (m).
+    The grid keeps two empty nodes beyond the points on every side, so
+    ``density.sum() * spacing**3 == weights.sum()``.
+    """
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    weights = np.ascontiguousarray(weights, dtype=np.float64).reshape(-1)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    if spacing is None:
+        ext = hi - lo + 5 * min_spacing
+        spacing = max(min_spacing, float(np.prod(ext) / max_cells) ** (1 / 3))
+        while np.prod(np.ceil((hi - lo) / spacing) + 5) > max_cells:
+            spacing *= 1.05
+    if not spacing > 0:
+        raise UserError("The mist grid spacing must be positive; give a spacing in metres.")
+    n = (np.ceil((hi - lo) / spacing) + 5).astype(np.int64)
+    if np.prod(n) > 2**26:
+        raise UserError(f"A mist grid spacing of {spacing:g} m needs {int(np.prod(n))} cells; choose a coarser spacing.")
+    origin = lo - 2 * spacing
+    G = deposit_cic(points, weights, origin[0], origin[1], origin[2], spacing, int(n[0]), int(n[1]), int(n[2]))
+    return (G / spacing**3).astype(np.float32), tuple(float(v) for v in origin), float(spacing)

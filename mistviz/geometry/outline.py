@@ -1,0 +1,188 @@
+"""The fluid outline: water particles joined into polygons with holes.
+
+Method
+------
+Every water particle (bulk or surface; isolated particles are mist and walls
+are not water) adds a tapered Gaussian kernel to a particle-coverage field on
+a grid of spacing ``h = d / cells_per_d``,
+
+.. math::  F(x) = \\sum_j \\left[e^{-|x - x_j|^2 / 2\\sigma^2} - e^{-r_c^2 / 2\\sigma^2}\\right]_+,
+           \\quad \\sigma = 0.6\\,d,\\ r_c = 3\\sigma,
+
+and the outline is the iso-line ``F = L`` traced by marching squares
+(:func:`skimage.measure.find_contours`). The level ``L`` is the mean of ``F``
+at a distance ``offset * d`` (default ``d/2``) outside the last row of a
+semi-infinite square lattice of spacing ``d``, so that a flat free surface
+lies half a particle diameter outside the outermost particle centres, where
+the particle's own area ends (:func:`edge_level`).
+
+Why this and not an alpha shape: the iso-line of a smooth field is closed and
+free of self-intersections by construction, its holes come out with the
+opposite orientation, and the three awkward cases of a breaking jet behave
+without special code:
+
+* a single particle has ``max F = 1 < L`` (``L ~ 1.13`` for the defaults) and
+  makes no body at all, so stray particles cannot leave specks;
+* a sheet one particle thick (spacing ``d``) has ``F ~ 1.5 > L`` between its
+  particles and stays one closed body about ``0.9 d`` thick; it parts where
+  the spacing grows beyond about ``1.3 d``;
+* drops a few ``d`` apart give separate bodies.
+
+An alpha shape needs a radius choice that trades holes in thin sheets against
+bridging across gaps, and its boundary is made of particle centres, half a
+diameter inside the water edge.
+
+Rings come out counter-clockwise for exteriors and clockwise for holes
+(water on the left), simplified by Douglas-Peucker with a tolerance of
+``simplify * d`` (default ``0.05 d``, far below the ``d/2`` accuracy asked of
+the edge).
+
+References
+----------
+Gotoh, H., Ikari, H., Sakai, T. (2003): the particle system of their CG joins
+the outermost MPS particles into polygons; here the same outline is found as
+a smooth iso-line (Lorensen & Cline 1987, marching squares).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .kernels import points_in_ring, splat_coverage
+
+
+@dataclass(frozen=True, kw_only=True)
+class OutlineParams:
+    """Parameters of the outline, lengths in particle diameters ``d``.
+
+    Attributes
+    ----------
+    sigma : Gaussian kernel width (d), default 0.6.
+    cutoff : kernel cut-off radius in units of ``sigma``, default 3.
+    offset : distance of a flat edge outside the outermost centres (d), 0.5.
+    cells_per_d : grid nodes per particle diameter, default 4.
+    simplify : Douglas-Peucker tolerance (d), default 0.05; 0 keeps every
+        marching-squares vertex.
+    min_area : rings enclosing less than this area (d^2) are dropped, 0.25.
+    """
+
+    sigma: float = 0.6
+    cutoff: float = 3.0
+    offset: float = 0.5
+    cells_per_d: float = 4.0
+    simplify: float = 0.05
+    min_area: float = 0.25
+
+    def __post_init__(self):
+        for name in ("sigma", "cutoff", "cells_per_d"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"OutlineParams.{name} must be positive")
+        if self.offset < 0 or self.simplify < 0 or self.min_area < 0:
+            raise ValueError("OutlineParams offset, simplify and min_area must be >= 0")
+
+
+def edge_level(sigma: float, rc: float, offset: float) -> float:
+    """Iso level that puts a flat edge ``offset`` outside the outermost centres.
+
+    The mean over one lattice period of ``F`` at the point ``(offset, y)``
+    for particles at ``(-k, m)``, ``k = 0, 1, ...``, all in units of ``d``.
+    """
+    ys = (np.arange(32) + 0.5) / 32.0
+    k = np.arange(0, int(np.ceil(rc)) + 2)
+    m = np.arange(-int(np.ceil(rc)) - 2, int(np.ceil(rc)) + 3)
+    X = offset + k[:, None, None]
+    Y = ys[None, None, :] - m[None, :, None]
+    r2 = X * X + Y * Y
+    w = np.where(r2 < rc * rc, np.exp(-r2 / (2 * sigma**2)) - np.exp(-rc * rc / (2 * sigma**2)), 0.0)
+    return float(w.sum(axis=(0, 1)).mean())
+
+
+def ring_area(ring: np.ndarray) -> float:
+    """Signed shoelace area of a ring (positive counter-clockwise)."""
+    x, y = ring[:, 0], ring[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def body_area(body) -> float:
+    """Area of one body ``(exterior, holes)``: exterior minus holes."""
+    ext, holes = body
+    return abs(ring_area(ext)) - sum(abs(ring_area(h)) for h in holes)
+
+
+def coverage_field(pos: np.ndarray, d: float, params: OutlineParams | None = None):
+    """The coverage field of the water particles on its grid.
+
+    Returns
+    -------
+    F : (nx, ny) float64;  origin : (x0, y0) m;  h : node spacing (m);
+    level : the iso level ``L`` of the outline.
+    """
+    prm = params or OutlineParams()
+    sigma, rc = prm.sigma * d, prm.cutoff * prm.sigma * d
+    h = d / prm.cells_per_d
+    pos = np.ascontiguousarray(pos, dtype=np.float64).reshape(-1, 2)
+    pad = rc + 2 * h
+    lo = pos.min(axis=0) - pad
+    n = (np.ceil((pos.max(axis=0) + pad - lo) / h) + 1).astype(np.int64)
+    F = splat_coverage(pos, lo[0], lo[1], h, int(n[0]), int(n[1]), sigma, rc)
+    return F, (float(lo[0]), float(lo[1])), h, edge_level(prm.sigma, prm.cutoff * prm.sigma, prm.offset)
+
+
+def fluid_outline(pos: np.ndarray, d: float, params: OutlineParams | None = None):
+    """Outline polygons of the water bodies.
+
+    Parameters
+    ----------
+    pos : (N, 2) positions (m) of the water particles only (bulk and surface;
+        leave out isolated, wall and dummy particles).
+    d : particle diameter (m).
+    params : :class:`OutlineParams`.
+
+    Returns
+    -------
+    bodies : list of ``(exterior (K, 2), [hole (K, 2), ...])``, largest body
+        first; exteriors counter-clockwise, holes clockwise, rings not
+        repeating their first vertex.
+    """
+    from skimage.measure import approximate_polygon, find_contours
+
+    prm = params or OutlineParams()
+    pos = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
+    if len(pos) == 0:
+        return []
+    F, (x0, y0), h, level = coverage_field(pos, d, prm)
+    if F.max() <= level:
+        return []
+    # positive_orientation="high": rings run counter-clockwise around high
+    # values (water) in (row, col) = (x, y) coordinates, so holes run clockwise
+    contours = find_contours(F, level, fully_connected="high", positive_orientation="high")
+    exteriors, holes = [], []
+    min_area = prm.min_area * d * d
+    for c in contours:
+        if len(c) < 4 or not np.array_equal(c[0], c[-1]):
+            continue  # open contours cannot occur on the padded grid
+        if prm.simplify > 0:
+            c = approximate_polygon(c, tolerance=prm.simplify / prm.cells_per_d)
+            if len(c) < 4:
+                continue
+        ring = np.column_stack([x0 + c[:-1, 0] * h, y0 + c[:-1, 1] * h])
+        ring = ring[np.any(ring != np.roll(ring, 1, axis=0), axis=1)]  # no zero-length edges
+        if len(ring) < 3:
+            continue
+        a = ring_area(ring)
+        if abs(a) < min_area:
+            continue
+        (exteriors if a > 0 else holes).append((a, ring))
+    exteriors.sort(key=lambda t: -t[0])
+    parents: list[list[np.ndarray]] = [[] for _ in exteriors]
+    for a, ring in holes:
+        probe = ring[:1]
+        best = -1
+        for e, (ae, ext) in enumerate(exteriors):  # smallest containing exterior
+            if ae > -a and points_in_ring(probe, ext)[0]:
+                best = e
+        if best >= 0:
+            parents[best].append(ring)
+    return [(ext, parents[e]) for e, (_, ext) in enumerate(exteriors)]
