@@ -65,12 +65,12 @@ def estimate_d(pos: np.ndarray) -> float:
     return d
 
 
-def _kind_from_flag(name: str, values: np.ndarray) -> np.ndarray:
+def _kind_from_flag(name: str, values: np.ndarray, path: Path) -> np.ndarray:
     v = np.asarray(values, dtype=np.float64).reshape(-1)
     if name in ("kind", "type"):
         k = np.rint(v).astype(np.int64)
         if not np.isin(k, (0, 1, 2)).all():
-            raise UserError(f"Column '{name}' must hold 0 (fluid), 1 (wall) or 2 (dummy); "
+            raise UserError(f"Column '{name}' of '{path}' must hold 0 (fluid), 1 (wall) or 2 (dummy); "
                             f"use 'fluid' (1/0) or 'wall' (1/0) for other codes.")
         return k.astype(np.int8)
     if name in ("fluid", "is_fluid"):
@@ -114,7 +114,7 @@ def _read_csv(path: Path) -> dict[str, Any]:
             break
     for name in _FLAG_NAMES:
         if name in cols:
-            out["kind"] = _kind_from_flag(name, cols[name])
+            out["kind"] = _kind_from_flag(name, cols[name], path)
             break
     for name in ("id", "label", "iso_age", "p", "n", "d", "t"):
         if name in cols:
@@ -127,8 +127,9 @@ def _read_vtu(path: Path) -> dict[str, Any]:
 
     try:
         mesh = meshio.read(str(path))
-    except Exception as exc:  # noqa: BLE001 - any failure to parse is a bad file
-        raise UserError(f"'{path}' is not a readable VTU file ({exc}); check the file.") from None
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - meshio exits on some broken files
+        raise UserError(f"'{path}' is not a readable VTU file ({exc or type(exc).__name__}); "
+                        f"check the file.") from None
     pts = np.asarray(mesh.points, dtype=np.float64)
     if pts.ndim != 2 or len(pts) == 0:
         raise UserError(f"'{path}' holds no points; check the file.")
@@ -140,7 +141,7 @@ def _read_vtu(path: Path) -> dict[str, Any]:
             break
     for name in _FLAG_NAMES:
         if name in pdata:
-            out["kind"] = _kind_from_flag(name, pdata[name])
+            out["kind"] = _kind_from_flag(name, pdata[name], path)
             break
     for name in ("id", "label", "iso_age", "p", "n"):
         if name in pdata and pdata[name].ndim == 1:
