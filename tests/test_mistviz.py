@@ -94,6 +94,12 @@ def breaking_jet():
     return pos, label
 
 
+def rows_sorted(a):
+    """The rows of ``a`` in lexicographic order (to compare point sets)."""
+    a = np.asarray(a)
+    return a[np.lexsort(a.T[::-1])]
+
+
 def nearest_dist(pts, pos):
     from scipy.spatial import cKDTree
 
@@ -331,12 +337,13 @@ def test_a_particles_beads_and_mist_do_not_depend_on_the_frame():
     mist = synthetic_mist()
     a = build_scene(s1, mist=mist, layers=("beads", "mist"))
     b = build_scene(s2, mist=mist, layers=("beads", "mist"))
-    ca = np.sort((a.spheres[0].centers - [0, 0, 0]).round(12), axis=0)
-    cb = np.sort((b.spheres[0].centers - [0.01, -0.02, 0]).round(12), axis=0)
-    assert np.allclose(ca, cb, atol=1e-12)
-    pa = np.sort(a.volumes[0].points.round(10), axis=0)
-    pb = np.sort((b.volumes[0].points - [0.01, -0.02, 0]).round(10), axis=0)
-    assert np.allclose(pa, pb, atol=1e-9)
+    ca = rows_sorted(a.spheres[0].centers[:, [2, 0, 1]])       # sorted by z: unique per bead
+    cb = rows_sorted((b.spheres[0].centers - [0.01, -0.02, 0])[:, [2, 0, 1]])
+    assert np.array_equal(ca[:, 0], cb[:, 0])                   # z jitter exactly the same
+    assert np.allclose(ca, cb, rtol=0, atol=1e-12)
+    pa = rows_sorted(a.volumes[0].points[:, [2, 0, 1]])         # sort by z: unique per point
+    pb = rows_sorted((b.volumes[0].points - [0.01, -0.02, 0])[:, [2, 0, 1]])
+    assert np.allclose(pa, pb, rtol=0, atol=1e-12)
 
 
 def test_mist_grid_holds_every_droplet_and_clouds_sit_on_their_particles():
@@ -533,3 +540,30 @@ def test_scene_for_run_finds_frames_and_mist(tmp_path):
         scene_for_run(tmp_path, frame=7)
     with pytest.raises(UserError, match="no frames"):
         scene_for_run(tmp_path / "mist_only" if (tmp_path / "mist_only").mkdir() is None else tmp_path)
+
+
+def test_mist_file_of_the_mist_model_reads_and_rotates_as_its_jet_frame(tmp_path):
+    """Integration with ``sim.mist.io`` (skipped without it): a file written by
+    ``write_mist`` builds, and the in-plane offsets of a cloud are the mist
+    model's own ``jet_to_plane`` of the centred cloud, to 1e-12 m."""
+    mio = pytest.importorskip("sim.mist.io")
+    from mistviz.geometry.mist import load_mist, place_clouds
+
+    m = synthetic_mist(N=50)
+    clouds = mio.MistClouds(ages=m["ages"], front=m["front"], back=m["back"], front_vel=m["front_vel"],
+                            back_vel=m["back_vel"], d_m=m["d_m"], U_s=m["U_s"], theta=m["theta"],
+                            x_fws=m["x_fws"], delta=m["delta"], u_star=m["u_star"], weight=m["weight"],
+                            seed=1, turbulence="ou")
+    path = mio.write_mist(tmp_path / "mist.npz", clouds)
+    md = load_mist(path)
+    snap = jet_with_mist(ages=(0.2, 0.2, 0.2))
+    iso = snap["label"] == 2
+    pts, _, front = place_clouds(snap["pos"][iso], snap["iso_age"][iso], snap["id"][iso], md, depth=40 * D,
+                                 rows=1, points_per_cloud=50, water_pos=snap["pos"][~iso])
+    pts = pts.reshape(-1, 50, 3)
+    for c, p, f in zip(pts, snap["pos"][iso], front):
+        side = "front" if f else "back"
+        raw = md[side][2]                                        # stored age 0.2
+        want = mio.jet_to_plane(raw - raw.mean(axis=0), m["theta"], side)[:, :2] + p
+        assert np.allclose(rows_sorted(c[:, :2]), rows_sorted(want), rtol=0, atol=1e-12)
+    assert front.tolist() == [True, True, True, False]
