@@ -1,0 +1,114 @@
+"""Mist model: error against run time, and mist-particle steps per second.
+
+For each turbulence model (``ou``, ``paper``) and side (front, back) the same
+cloud (default parameters of :class:`sim.mist.config.MistConfig`, ``N``
+droplets) is computed to the age ``AGE`` at several time steps and at a fine
+reference step ``DT_REF``. For each step the script prints the wall time and
+the relative error of the cloud's standard deviation along ``x`` and ``y``
+against the reference, and the observed order between successive steps.
+
+Every run draws independent random numbers, so each error carries sampling
+noise; the script prints that noise floor (the standard error of the
+difference of two independent std estimates, from the sample kurtosis:
+``sqrt(2 (m4/s^4 - 1) / (4 N))``). Errors near the floor are not resolved.
+
+Takes about 4 minutes on 2 cores with the defaults; ``--quick`` about 15 s.
+Usage: ``python benchmarks/bench_mist.py [--quick] [--n N] [--age AGE]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+# ---- constants --------------------------------------------------------------
+DTS = (4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4)
+DT_REF = 3e-5
+AGE = 0.2
+N = 40_000
+MODELS = ("ou", "paper")
+SIDES = ("front", "back")
+QUICK = dict(dts=(4e-3, 1e-3), dt_ref=2.5e-4, n=2000)
+
+
+def cloud_std(cfg, side: str, age: float, dt: float):
+    """(std_x, std_y, kurtosis_x, kurtosis_y, wall_s, particle_steps) of the cloud at ``age``."""
+    from sim.mist import model
+
+    c = dataclasses.replace(cfg, dt=dt)
+    t0 = time.perf_counter()
+    pos, _, _, steps = model.simulate_side(c, side, ages=np.array([0.0, age]))
+    wall = time.perf_counter() - t0
+    p = pos[-1]
+    s = p.std(axis=0)
+    dev = p - p.mean(axis=0)
+    kurt = (dev ** 4).mean(axis=0) / np.maximum(s ** 4, 1e-300)
+    return s[0], s[1], kurt[0], kurt[1], wall, steps * p.shape[0]
+
+
+def steps_per_second(n: int = 20_000, steps_t: float = 0.05) -> dict[str, float]:
+    """Mist-particle steps per second of the droplet kernel (after compilation)."""
+    from sim.mist import model
+    from sim.mist.config import MistConfig
+
+    out = {}
+    for mode in ("ou", "paper", "none"):
+        cfg = MistConfig(n_mist=n, turbulence=mode, dt=1e-4)
+        bl = model.layer_of(cfg)
+        cs = model.release(cfg, bl, "front")
+        model.advance(cfg, bl, "front", cs, 1e-3)          # compile / warm up
+        t0 = time.perf_counter()
+        k = model.advance(cfg, bl, "front", cs, 1e-3 + steps_t)
+        out[mode] = k * n / (time.perf_counter() - t0)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="tiny run (a few seconds)")
+    ap.add_argument("--n", type=int, default=None, help=f"droplets per cloud (default {N})")
+    ap.add_argument("--age", type=float, default=AGE, help=f"age of the compared cloud (s, default {AGE})")
+    args = ap.parse_args(argv)
+
+    import numba
+
+    from sim.mist.config import MistConfig
+
+    dts = QUICK["dts"] if args.quick else DTS
+    dt_ref = QUICK["dt_ref"] if args.quick else DT_REF
+    n = args.n or (QUICK["n"] if args.quick else N)
+    rates = steps_per_second(n=min(n, 20_000), steps_t=0.01 if args.quick else 0.05)
+    print(f"droplet kernel, {numba.get_num_threads()} threads: "
+          + ", ".join(f"{m} {r / 1e6:.1f}e6" for m, r in rates.items()) + " mist-particle steps/s")
+    print(f"age {args.age} s, N = {n} droplets per cloud, reference dt = {dt_ref:g} s")
+    for mode in MODELS:
+        base = MistConfig(n_mist=n, turbulence=mode, t_end=args.age, seed=1)
+        for side in SIDES:
+            rx, ry, kx, ky, rwall, _ = cloud_std(base, side, args.age, dt_ref)
+            fx = math.sqrt(2 * max(kx - 1, 0) / (4 * n))
+            fy = math.sqrt(2 * max(ky - 1, 0) / (4 * n))
+            print(f"\n{mode:5s} {side:5s}  reference: std_x {rx:.5g} m, std_y {ry:.5g} m "
+                  f"({rwall:.1f} s); noise floor of the relative errors: x {100 * fx:.2f}%, "
+                  f"y {100 * fy:.2f}%")
+            print(f"  {'dt (s)':>9s} {'wall (s)':>9s} {'err std_x':>10s} {'err std_y':>10s} "
+                  f"{'order x':>8s} {'order y':>8s}")
+            prev = None
+            for dt in dts:
+                sx, sy, _, _, wall, _ = cloud_std(base, side, args.age, dt)
+                ex, ey = abs(sx / rx - 1), abs(sy / ry - 1)
+                ox = oy = ""
+                if prev is not None:
+                    r = math.log(prev[0] / dt)
+                    ox = f"{math.log(max(prev[1], 1e-300) / max(ex, 1e-300)) / r:8.2f}"
+                    oy = f"{math.log(max(prev[2], 1e-300) / max(ey, 1e-300)) / r:8.2f}"
+                print(f"  {dt:9.2e} {wall:9.2f} {100 * ex:9.2f}% {100 * ey:9.2f}% {ox:>8s} {oy:>8s}")
+                prev = (dt, ex, ey)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

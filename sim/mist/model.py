@@ -1,0 +1,225 @@
+"""The sub-particle-scale (SPS) mist model: Lagrangian droplets in the air layer.
+
+Gotoh, Hashimoto, Ikari and Sakai (2003), eqs. (7)-(15) and SPEC.md section 3.
+Each isolated MPS particle is the centre of a cloud of ``n_mist`` mist
+particles (droplets of diameter ``d_m``); the cloud at age ``t`` is computed
+once per side of the jet and looked up by every isolated particle's age.
+
+Frame
+-----
+The paper's frame moves with the jet surface: origin at the release point on
+the surface at the breakup point, ``x`` along the jet (direction of ``U_s``),
+``y`` normal to the surface into the air, ``z`` spanwise. The jet is taken as
+moving uniformly at ``U_s`` (the paper's quasi-steady treatment), so the frame
+is inertial. In it the mean air velocity is ``U(y) - U_s`` along ``x`` with
+``U(y)`` the still-air-frame profile of :mod:`sim.mist.boundary_layer`: 0 at
+the surface and ``-U_s`` at and beyond ``delta``. A droplet released with the
+jet velocity therefore starts at rest here and is slowed (pushed to ``-x``)
+by the still air once it leaves the layer. Every position and velocity the
+model reports is in this frame (``x + U_s t`` is the position relative to the
+fixed breakup point in the still air).
+
+Gravity in this frame, with the jet at ``theta`` below the horizontal:
+``(g sin(theta), -g cos(theta), 0)`` on the front side (pulls mist back onto
+the jet) and ``(g sin(theta), +g cos(theta), 0)`` on the back side.
+
+Release
+-------
+``n_mist`` droplets per side at ``(0, y0 d_m, 0)`` (default ``y0 = 0.5``: a
+droplet resting on the surface), at rest in the jet frame (the jet
+velocity), with air fluctuations drawn from their stationary distribution.
+Every mist particle stands for ``weight = (d/d_m)^3 / n_mist`` droplets: the
+paper's cube ratio, 15,625 per MPS particle for ``d = 5 mm``,
+``d_m = 0.2 mm``, so 31.25 with 500 mist particles.
+
+Air fluctuations (``turbulence``)
+---------------------------------
+The air velocity seen by a droplet is ``U(y) - U_s + sigma_i(y) xi_i`` with
+the intensities (10)-(12) and a standardised fluctuation ``xi``:
+
+``paper``  a fresh standard normal every step, eq. (13) (simple Monte Carlo).
+           Its correlation time is the step itself, so the spreading depends
+           on ``dt``: drag-driven spreading vanishes as ``dt -> 0`` while the
+           ``du/dt`` (added mass and pressure) term grows as ``dt^(-1/2)``.
+``ou``     (default) an Ornstein-Uhlenbeck process per component, updated
+           exactly, ``xi <- a xi + sqrt(1 - a^2) eta``, ``a = exp(-dt/T_L)``,
+           with the Lagrangian time ``T_L(y) = c_TL l(y) / u*`` (mixing
+           length ``l = min(kappa y, lam delta)``, Escudier 1966, floored at
+           ``nu_a/u*``; see :mod:`sim.mist.boundary_layer`). ``xi`` has unit
+           variance at every step, so the fluctuations have exactly the
+           variances (10)-(12), and the result converges as ``dt -> 0``.
+           No well-mixed drift correction (Thomson 1987) is applied: the paper
+           has none, and droplets are not fluid tracers.
+``none``   the mean air flow only.
+
+Droplet motion and the integrator
+---------------------------------
+Eq. (14) with (15): ``(rho + C_M rho_a) du_p/dt = (3/4)(rho_a/d_m) C_D
+|u - u_p| (u - u_p) + rho_a (1 + C_M) du/dt + (rho - rho_a) g``. The drag is a
+rate ``k = 18 mu_a (1 + 0.15 Re^0.687) / (d_m^2 (rho + C_M rho_a))`` (Stokes at
+Re -> 0, no division by Re). Each step freezes ``k`` and the air velocity
+seen at their start-of-step values and integrates the resulting linear
+equation exactly (exponential integrator): unconditionally stable and exact at
+the terminal-velocity fixed point, so a 1 micrometre droplet (relaxation time
+3 microseconds) is correct with ``dt = 1 ms``. The ``du/dt`` term is the
+material derivative of the air velocity seen along the droplet's path,
+integrated over the step as ``beta (u(t + dt) - u(t))``,
+``beta = rho_a (1 + C_M)/(rho + C_M rho_a)``. Droplets crossing ``y = 0``
+reflect specularly (no absorption by the water film). The scheme is first
+order in ``dt`` (frozen air velocity and drag rate over a step).
+
+The step is at most ``dt`` and is shortened so that the steps land exactly on
+every output age.
+
+References
+----------
+Gotoh H., Hashimoto Y., Ikari H., Sakai T. (2003), Postprocessor of particle
+method for visual expression of falling water (in Japanese).
+Wilson J. D., Flesch T. K. (1993), Flow boundaries in random-flight
+dispersion models, J. Appl. Meteorol. 32, 1695-1707.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..config import to_toml
+from .boundary_layer import BoundaryLayer, boundary_layer
+from .config import MistConfig
+from .io import MistClouds
+
+_MODES = {"none": 0, "paper": 1, "ou": 2}
+_STREAM = {"front": 0, "back": 1}
+
+
+@dataclass
+class CloudState:
+    """Mutable state of one cloud during a run (all arrays (N, ...))."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    xi: np.ndarray
+    useen: np.ndarray
+    rng: np.ndarray
+    spare: np.ndarray
+    hits: np.ndarray
+    t: float = 0.0
+
+
+def gravity(cfg: MistConfig, side: str) -> tuple[float, float]:
+    """Gravity ``(g_x, g_y)`` in the jet frame of ``side`` (m/s^2)."""
+    t = math.radians(cfg.theta)
+    gy = -cfg.g * math.cos(t) if side == "front" else cfg.g * math.cos(t)
+    return cfg.g * math.sin(t), gy
+
+
+def layer_of(cfg: MistConfig) -> BoundaryLayer:
+    """The air boundary layer for ``cfg``."""
+    return boundary_layer(cfg.U_s, cfg.x_fws, cfg.nu_a, cfg.kappa, cfg.C_s, cfg.lam, cfg.c_TL)
+
+
+def release(cfg: MistConfig, bl: BoundaryLayer, side: str, n: int | None = None,
+            stream: int | None = None) -> CloudState:
+    """Release ``n`` droplets (default ``cfg.n_mist``) of ``side`` at the origin (module docstring)."""
+    from ..kernels import mist as K
+
+    n = cfg.n_mist if n is None else int(n)
+    stream = _STREAM[side] if stream is None else int(stream)
+    rng = K.seed_streams(cfg.seed, stream, n)
+    pos = np.zeros((n, 3))
+    pos[:, 1] = cfg.y0 * cfg.d_m
+    xi = K.standard_normals(rng, n) if cfg.turbulence != "none" else np.zeros((n, 3))
+    useen = np.empty((n, 3))
+    K.init_air_seen(pos, xi, useen, bl.U_s, bl.u_star, bl.delta, bl.nu_a, bl.kappa, bl.C_s, bl.yp_c)
+    return CloudState(pos=pos, vel=np.zeros((n, 3)), xi=xi, useen=useen, rng=rng,
+                      spare=np.full(n, np.nan), hits=np.zeros(n, dtype=np.int64))
+
+
+def advance(cfg: MistConfig, bl: BoundaryLayer, side: str, cs: CloudState, t_to: float,
+            dt: float | None = None) -> int:
+    """Advance ``cs`` to time ``t_to`` in equal steps of at most ``dt``; return the step count."""
+    from ..kernels import mist as K
+
+    span = t_to - cs.t
+    if span <= 0.0:
+        return 0
+    dt = cfg.dt if dt is None else dt
+    n_steps = max(1, int(math.ceil(span / dt * (1.0 - 1e-12))))
+    h = span / n_steps
+    gx, gy = gravity(cfg, side)
+    K.advance_droplets(cs.pos, cs.vel, cs.xi, cs.useen, cs.rng, cs.spare, cs.hits, n_steps, h,
+                       _MODES[cfg.turbulence], gx, gy, cfg.d_m, cfg.rho, cfg.rho_a, cfg.mu_a,
+                       cfg.C_M, bl.U_s, bl.u_star, bl.delta, bl.kappa, bl.C_s, bl.yp_c, bl.lam,
+                       bl.c_TL)
+    cs.t = t_to
+    return n_steps
+
+
+def simulate_side(cfg: MistConfig, side: str, ages=None, bl: BoundaryLayer | None = None,
+                  n: int | None = None, stream: int | None = None,
+                  on_step: Callable[[int], None] | None = None):
+    """Positions and velocities ``(K, N, 3)`` of one side's cloud at ``ages`` (s).
+
+    ``ages`` defaults to ``cfg.ages``; they must be >= 0 and increasing.
+    Returns ``(pos, vel, hits, n_steps)``.
+    """
+    bl = layer_of(cfg) if bl is None else bl
+    ages = cfg.ages if ages is None else np.asarray(ages, dtype=np.float64)
+    cs = release(cfg, bl, side, n, stream)
+    K_ = ages.shape[0]
+    pos = np.empty((K_, cs.pos.shape[0], 3))
+    vel = np.empty_like(pos)
+    total = 0
+    for k, age in enumerate(ages):
+        steps = advance(cfg, bl, side, cs, float(age))
+        total += steps
+        pos[k] = cs.pos
+        vel[k] = cs.vel
+        if on_step is not None:
+            on_step(steps)
+    return pos, vel, cs.hits.copy(), total
+
+
+def run_mist(cfg: MistConfig, progress: bool = False) -> MistClouds:
+    """Run the mist model on both sides of the jet; return the clouds at ``cfg.ages``.
+
+    Parameters
+    ----------
+    cfg : the parameters (:class:`~sim.mist.config.MistConfig`).
+    progress : show a progress bar (tqdm) over the steps.
+    """
+    bl = layer_of(cfg)
+    ages = cfg.ages
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        n_steps = 2 * sum(max(1, int(math.ceil((b - a) / cfg.dt * (1 - 1e-12))))
+                          for a, b in zip(ages[:-1], ages[1:]) if b > a)
+        bar = tqdm(total=n_steps, unit="step", desc="mist", leave=False)
+    t0 = time.perf_counter()
+    out = {}
+    steps = 0
+    try:
+        for side in ("front", "back"):
+            pos, vel, hits, n = simulate_side(cfg, side, ages, bl,
+                                              on_step=bar.update if bar is not None else None)
+            out[side] = (pos, vel, hits)
+            steps += n
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+    return MistClouds(
+        ages=ages, front=out["front"][0], back=out["back"][0],
+        front_vel=out["front"][1], back_vel=out["back"][1],
+        front_hits=out["front"][2], back_hits=out["back"][2],
+        d_m=cfg.d_m, U_s=cfg.U_s, theta=cfg.theta, x_fws=cfg.x_fws, delta=bl.delta,
+        u_star=bl.u_star, weight=cfg.weight, seed=cfg.seed, turbulence=cfg.turbulence,
+        dt=cfg.dt, d=cfg.d, y0=cfg.y0 * cfg.d_m, config=to_toml(cfg.to_dict()),
+        info={"wall_s": wall, "steps": steps, "particle_steps": steps * cfg.n_mist,
+              "regime": bl.regime, "y_sublayer": bl.y_sublayer})
