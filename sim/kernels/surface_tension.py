@@ -1,0 +1,229 @@
+"""Surface tension as a body force on surface particles (Nomura et al. 2001).
+
+Symbols: ``r_st`` the radius of the counting circle (m, default ``4 d``),
+``c_i = sum_j a(r_ij)`` the particles of any kind inside the circle, each
+counted with its share ``a(r) = clip((r_st - r) / d + 1/2, 0, 1)`` (the part
+of its width ``d`` inside the circle), so that ``c_i d^2`` is the area of
+water and wall inside the circle whatever the particle arrangement; ``c0``
+its value on a full square lattice of spacing ``d``, ``f_i = c_i / c0`` the
+fraction of the circle that holds fluid, ``f_flat`` the fraction that a
+particle of the top row of a flat, lattice-filled half plane sees,
+``kappa`` the curvature (1/m, positive for a convex surface such as a drop),
+``sigma`` (N/m), ``rho`` (kg/m^3), ``delta = 1 / l0 = 1 / d``.
+
+Why the share ``a(r)`` and not a plain count (as Nomura et al.): a plain count
+jumps by one whenever a particle crosses the circle, which at ``r_st = 4 d``
+changes the fraction by 1/48, as much as the curvature of a drop of radius
+16 d; with it, drops of concentric rings and lattice drops read the same
+curvature (``tests/test_surface_tension.py``).
+
+Model
+-----
+1. Filled fraction, calibrated so that a flat surface reads exactly 1/2:
+   ``F_i = f_i - f_flat + 1/2`` (the particle centre sits ``d/2`` inside the
+   surface, so a flat lattice surface has ``f_flat > 1/2``; a flat surface must
+   feel no force, SPEC.md section 1).
+2. Curvature from the chord geometry of the counting circle. The surface
+   through particle ``i`` is a circle of radius ``R = 1/kappa``; it cuts the
+   counting circle at two points ``P1, P2`` at distance ``r_st`` from ``i``,
+   and ``cos(theta/2) = r_st kappa / 2``, where ``theta`` is the angle
+   ``P1 i P2`` on the fluid side.
+
+   * ``curvature="nomura"``: Nomura et al. (2001) take the fluid inside the
+     circle as the sector of angle ``theta``, ``F = theta / (2 pi)``, so
+     ``kappa = 2 cos(pi F) / r_st``.
+   * ``curvature="lens"`` (default): the fluid inside the circle is the
+     sector PLUS the two circular segments between the chords ``i P1``,
+     ``i P2`` and the arc of the surface, which makes the relation exact for a
+     circular surface. With ``s = r_st kappa / 2`` and ``phi = 2 asin(s)``:
+     ``F(s) = [acos(s) + (phi - sin phi) / (4 s^2)] / pi`` for ``0 <= s <= 1``,
+     ``F = 1 / (4 s^2)`` for ``s > 1`` (a drop smaller than ``r_st / 2`` lies
+     wholly inside the circle), ``F(-s) = 1 - F(s)`` (concave surfaces);
+     inverted by bisection. For ``R >> r_st``, ``F = 1/2 - r_st kappa / (3 pi)``
+     while the sector form gives ``1/2 - r_st kappa / (2 pi)``: the sector form
+     reads two thirds of the true curvature (``tests/test_surface_tension.py``
+     measures both).
+3. Inward unit normal from the gradient of the number density,
+   ``m_i = sum_j w(r_ij, re) r_ij / |sum_j w(r_ij, re) r_ij|`` (standard weight,
+   radius ``re``), which points into the water.
+4. Acceleration on SURFACE particles only (``label == 1``):
+   ``a_i = sigma kappa_i delta m_i / rho`` with ``delta = 1/d``: the force per
+   unit length of surface, ``rho a d^2 / d = sigma kappa``, is the Laplace
+   pressure jump acting on a layer one particle thick.
+
+Accuracy (``tests/test_surface_tension.py``, ``r_st = 4 d``): drops of
+concentric rings, R = 6 to 16 d, read ``kappa R`` = 1.00 to 1.06 and their
+summed inward force per unit length is 0.95 to 0.99 ``sigma / R``; lattice
+staircase surfaces read the curvature high by 0.02 to 0.035 / d; a flat
+lattice surface feels no force to round-off.
+
+References
+----------
+K. Nomura, S. Koshizuka, Y. Oka and H. Obata, Numerical analysis of droplet
+breakup behavior using particle method, J. Nucl. Sci. Technol. 38 (2001)
+1057-1064.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from numba import njit, prange
+
+from .conf import JIT, JIT_PARALLEL
+from .weights import R_MIN_FRAC, lattice_offsets
+
+FLUID, SURFACE = 0, 1
+CURVATURE = {"nomura": 0, "lens": 1}
+#: radius of the counting circle, in d, when none is given
+R_ST_DEFAULT = 4.0
+
+
+@njit(**JIT)
+def lens_fraction(s):
+    """Fraction ``F(s)`` of the counting circle inside a circular surface, ``s = r_st kappa / 2``."""
+    a = abs(s)
+    if a == 0.0:
+        f = 0.5
+    elif a >= 1.0:
+        f = 0.25 / (a * a)
+    else:
+        phi = 2.0 * np.arcsin(a)
+        f = (np.arccos(a) + (phi - np.sin(phi)) / (4.0 * a * a)) / np.pi
+    return f if s >= 0.0 else 1.0 - f
+
+
+@njit(**JIT)
+def curvature_from_fraction(F, r_st, model):
+    """Curvature (1/m) of the surface whose calibrated filled fraction is ``F`` (module docstring)."""
+    if F <= 0.0:
+        F = 1e-12
+    if F >= 1.0:
+        F = 1.0 - 1e-12
+    if model == 0:
+        return 2.0 * np.cos(np.pi * F) / r_st
+    sign = 1.0
+    if F > 0.5:
+        F = 1.0 - F
+        sign = -1.0
+    if F <= 0.25:
+        s = 0.5 / np.sqrt(F)
+    else:
+        lo, hi = 0.0, 1.0  # F(s) falls from 1/2 to 1/4 on [0, 1]
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if lens_fraction(mid) > F:
+                lo = mid
+            else:
+                hi = mid
+        s = 0.5 * (lo + hi)
+    return sign * 2.0 * s / r_st
+
+
+@njit(**JIT)
+def area_weight(r, r_st, l0):
+    """Share of a particle (width ``l0``) at distance ``r`` inside the circle ``r_st``: a ramp."""
+    w = (r_st - r) / l0 + 0.5
+    return min(max(w, 0.0), 1.0)
+
+
+@njit(**JIT_PARALLEL)
+def _surface_tension_kernel(pos, kind, label, n, n0, start, idx, re, cstart, cidx, r_st, l0, c0, f_flat,
+                            coef, model, out, kappa):
+    N = pos.shape[0]
+    for i in prange(N):
+        out[i, 0] = 0.0
+        out[i, 1] = 0.0
+        kappa[i] = 0.0
+        if kind[i] != FLUID or label[i] != SURFACE or n[i] >= n0:
+            continue
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        gx = 0.0
+        gy = 0.0
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            r = np.sqrt(dx * dx + dy * dy)
+            if r <= re:
+                w = re / max(r, R_MIN_FRAC * re) - 1.0
+                gx += w * dx
+                gy += w * dy
+        g = np.sqrt(gx * gx + gy * gy)
+        if g == 0.0:
+            continue
+        cnt = 0.0
+        for k in range(cstart[i], cstart[i + 1]):
+            j = cidx[k]
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            cnt += area_weight(np.sqrt(dx * dx + dy * dy), r_st, l0)
+        F = cnt / c0 - f_flat + 0.5
+        kap = curvature_from_fraction(F, r_st, model)
+        kappa[i] = kap
+        out[i, 0] = coef * kap * gx / g
+        out[i, 1] = coef * kap * gy / g
+
+
+@lru_cache(maxsize=32)
+def count_reference(r_st_over_d: float) -> tuple[float, float]:
+    """``c0`` (weighted count on a full lattice) and ``f_flat`` (top row of a half plane)."""
+    off = lattice_offsets(r_st_over_d + 0.5)
+    r = np.hypot(off[:, 0], off[:, 1])
+    w = np.clip(r_st_over_d - r + 0.5, 0.0, 1.0)
+    c0 = float(w.sum())
+    return c0, float(w[off[:, 1] <= 0.0].sum() / c0)
+
+
+def surface_tension_accel(pos, kind, label, n, start, idx, re, n0, d, sigma, rho, *,
+                          r_st=None, curvature="lens", return_kappa=False):
+    """Acceleration ``sigma kappa delta m / rho`` on the surface particles (module docstring).
+
+    Parameters
+    ----------
+    pos : (N, 2) float64 positions (m).  kind : (N,) int8 kinds.
+    label : (N,) int8 labels; only ``label == 1`` (surface) gets a force.
+    n : (N,) number density of the solver (standard weight, radius ``re``)
+        and ``n0`` its full-lattice value: a particle with ``n_i >= n0`` has a
+        full neighbourhood and gets no force whatever its label.
+    start, idx : CSR neighbour list holding at least the pairs within ``re``
+        (for the normal).
+    re : radius of the density gradient that gives the normal (m).
+    d : particle diameter ``l0`` (m); ``delta = 1/d``.
+    sigma : surface tension coefficient (N/m).  rho : density (kg/m^3).
+    r_st : radius of the counting circle (m); default ``4 d``. The pairs
+        within it are found here (a cell list over the surface rows only),
+        whatever radius the given list was built for.
+    curvature : ``"lens"`` (exact for a circular surface, default) or
+        ``"nomura"`` (sector form of Nomura et al. 2001).
+    return_kappa : also return the curvature of each particle (1/m, 0 off
+        the surface).
+
+    Returns
+    -------
+    acc : (N, 2) float64 (m/s^2); with ``return_kappa`` also ``kappa`` (N,).
+    """
+    from .neighbours import build_neighbours
+
+    pos = np.ascontiguousarray(pos, dtype=np.float64).reshape(-1, 2)
+    N = len(pos)
+    kind = np.ascontiguousarray(kind, dtype=np.int8).reshape(N)
+    label = np.ascontiguousarray(label, dtype=np.int8).reshape(N)
+    if curvature not in CURVATURE:
+        raise ValueError(f"unknown curvature model '{curvature}'; choose one of {', '.join(CURVATURE)}")
+    if r_st is None:
+        r_st = R_ST_DEFAULT * d
+    n = np.ascontiguousarray(n, dtype=np.float64).reshape(N) if n is not None else np.zeros(N)
+    n0 = float(n0) if n0 is not None else np.inf
+    out = np.zeros((N, 2))
+    kappa = np.zeros(N)
+    surf = label == SURFACE
+    if N and surf.any() and sigma > 0:
+        c0, f_flat = count_reference(round(float(r_st) / d, 9))
+        cstart, cidx = build_neighbours(pos, float(r_st) + 0.5 * d, surf)
+        _surface_tension_kernel(pos, kind, label, n, n0, np.asarray(start, np.int64), np.asarray(idx, np.int64),
+                                float(re), cstart, cidx, float(r_st), float(d), float(c0), float(f_flat),
+                                float(sigma) / (float(rho) * d), CURVATURE[curvature], out, kappa)
+    return (out, kappa) if return_kappa else out

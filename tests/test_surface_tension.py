@@ -1,0 +1,175 @@
+"""Surface tension kernel (Nomura et al. 2001 curvature from the filled fraction).
+
+Tiers and tolerances
+--------------------
+* Geometry of the curvature law: the lens fraction ``F(s)`` equals the area
+  of the intersection of the counting circle with a circular surface through
+  its centre, measured on a 2000 x 2000 grid (to 2e-3, the grid's error), and
+  the bisection inverts it to 1e-9.
+* Flat surface, a perfect lattice: zero force to round-off (1e-12 of the
+  scale ``sigma / (rho d^2)``). Jittered by 0.05 d and 0.1 d (random): the net
+  normal force per unit length of surface is below 0.05 ``sigma / d``, the
+  Laplace force of a drop of radius 20 d; a wrong flat calibration (the raw
+  fraction 0.57 instead of 0.5) gives 0.2 ``sigma / d``.
+* Circular drops of radius R = 6, 8, 12, 16 d built of concentric rings (a
+  smooth surface): the mean curvature of the surface particles is within 12 %
+  of ``1/R`` and the inward force per unit length of surface, summed over the
+  surface particles, within 10 % of the Laplace pressure ``sigma / R``
+  (measured: 0.97 to 1.06 and 0.95 to 0.99). Nomura's sector form reads
+  ``2/3`` of the curvature for ``R >> r_st`` (its continuum limit; measured
+  0.64 to 0.71): its ratio must lie in [0.58, 0.76], clearly apart from 1.
+* Lattice-cut drops (a jagged staircase surface) and a circular hole in a
+  block (a concave surface), R = 8, 12, 16 d: the staircase reads the
+  curvature high by a bias between 0 and 0.04 / d (the tips of the steps see
+  less water than a flat row; measured 0.022 to 0.033 / d for both, so a
+  wrong sign of the concave curvature, off by 2 / R >= 0.125 / d, fails); the
+  drop's force per unit length is within 30 % of ``sigma / R`` and the hole's
+  pulls the water toward the hole.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.classify import classify_particles
+from sim.kernels.neighbours import build_neighbours
+from sim.kernels.surface_tension import (count_reference, curvature_from_fraction, lens_fraction,
+                                         surface_tension_accel)
+from sim.kernels.weights import reference_values
+
+D = 1.0
+N0 = reference_values(D, 2.1)[0]
+
+
+def _accel(P, curvature="lens", sigma=1.0, rho=1.0):
+    kind = np.zeros(len(P), np.int8)
+    label, n = classify_particles(P, kind, D)
+    start, idx = build_neighbours(P, 2.1 * D)
+    acc, kap = surface_tension_accel(P, kind, label, n, start, idx, 2.1 * D, N0, D, sigma, rho,
+                                     curvature=curvature, return_kappa=True)
+    return acc, kap, label
+
+
+def ring_drop(R, d=D):
+    """A disc of radius R (surface at R) of concentric rings at spacing d, staggered."""
+    pts, r, k = [], R - 0.5 * d, 0
+    while r > 0.3 * d:
+        m = max(1, int(round(2 * np.pi * r / d)))
+        a = (np.arange(m) + 0.5 * (k % 2)) * 2 * np.pi / m
+        pts.append(np.column_stack([r * np.cos(a), r * np.sin(a)]))
+        r -= d
+        k += 1
+    if r > -0.3 * d:
+        pts.append(np.zeros((1, 2)))
+    return np.concatenate(pts)
+
+
+def lattice_block(nx, ny, d=D):
+    x = (np.arange(nx) - (nx - 1) / 2) * d
+    y = -np.arange(ny) * d
+    X, Y = np.meshgrid(x, y)
+    return np.column_stack([X.ravel(), Y.ravel()])
+
+
+def test_lens_fraction_is_the_intersection_area():
+    r = 1.0
+    g = np.linspace(-r, r, 2000)
+    X, Y = np.meshgrid(g, g)
+    inside = X ** 2 + Y ** 2 <= r * r
+    cell = (g[1] - g[0]) ** 2
+    for kappa in (0.2, 0.8, 1.5, 3.0):
+        R = 1.0 / kappa
+        drop = X ** 2 + (Y + R) ** 2 <= R * R  # circle of radius R through the origin, centre below
+        area = np.count_nonzero(inside & drop) * cell / (np.pi * r * r)
+        s = r * kappa / 2
+        assert abs(lens_fraction(s) - area) < 2e-3, (kappa, lens_fraction(s), area)
+        assert abs(lens_fraction(-s) - (1 - area)) < 2e-3
+        assert abs(curvature_from_fraction(lens_fraction(s), r, 1) - kappa) < 1e-9
+        assert abs(curvature_from_fraction(lens_fraction(-s), r, 1) + kappa) < 1e-9
+    # small-curvature limit: F = 1/2 - r kappa / (3 pi) (lens), 1/2 - r kappa / (2 pi) (sector)
+    k = 1e-3
+    assert abs((0.5 - lens_fraction(r * k / 2)) / (r * k / (3 * np.pi)) - 1) < 1e-3
+    F = 0.5 - r * k / (2 * np.pi)
+    assert abs(curvature_from_fraction(F, r, 0) / k - 1) < 1e-3
+
+
+def test_flat_lattice_surface_feels_no_force():
+    P = lattice_block(51, 13)
+    acc, kap, label = _accel(P)
+    assert np.count_nonzero(label == 1) >= 45
+    scale = 1.0 / D ** 2
+    top = (label == 1) & (np.abs(P[:, 0]) < 20) & (P[:, 1] == 0)
+    assert top.sum() > 35
+    assert np.abs(acc[top]).max() < 1e-12 * scale
+    c0, f_flat = count_reference(4.0)
+    # the calibration matters: the raw fraction of a flat row is far from 1/2
+    assert f_flat - 0.5 > 0.05
+
+
+@pytest.mark.parametrize("jitter", [0.05, 0.1])
+def test_jittered_flat_surface_net_force_small(jitter):
+    rng = np.random.default_rng(1)
+    P = lattice_block(51, 13)
+    P = P + rng.normal(0.0, jitter * D, P.shape)
+    acc, kap, label = _accel(P)
+    s = (label == 1) & (np.abs(P[:, 0]) < 15) & (P[:, 1] > -1.5 * D)
+    width = 30 * D
+    f_normal = acc[s, 1].sum() * D * D / width  # rho = 1: force per unit length, sigma = 1
+    assert abs(f_normal) < 0.05, f_normal
+
+
+@pytest.mark.parametrize("R", [6, 8, 12, 16])
+def test_ring_drop_laplace_pressure(R):
+    P = ring_drop(R)
+    acc, kap, label = _accel(P)
+    s = label == 1
+    r = np.hypot(P[:, 0], P[:, 1])
+    assert np.all(r[s] > R - D)  # the surface is the outer ring
+    assert s.sum() >= int(2 * np.pi * (R - 0.5) - 1)
+    assert abs(kap[s].mean() * R - 1) < 0.12, kap[s].mean() * R
+    inward = -(acc[s] * (P[s] / r[s, None])).sum(1)
+    assert np.all(inward > 0)
+    f_len = inward.sum() * D * D / (2 * np.pi * R)
+    assert abs(f_len * R - 1) < 0.10, f_len * R
+    # Nomura's sector form: two thirds of the curvature
+    _, kap_n, _ = _accel(P, curvature="nomura")
+    ratio = kap_n[s].mean() * R
+    assert 0.58 < ratio < 0.76, ratio
+
+
+@pytest.mark.parametrize("R", [8, 12, 16])
+def test_lattice_drop_and_hole(R):
+    m = R + 3
+    P = lattice_block(2 * m + 1, 2 * m + 1)
+    P[:, 1] += m * D
+    r = np.hypot(P[:, 0], P[:, 1])
+    drop = P[r <= R - 0.5 * D]
+    acc, kap, label = _accel(drop)
+    s = label == 1
+    rd = np.hypot(drop[:, 0], drop[:, 1])
+    bias = kap[s].mean() - 1.0 / R
+    assert 0.0 <= bias * D < 0.04, bias
+    f_len = -(acc[s] * (drop[s] / rd[s, None])).sum() * D * D / (2 * np.pi * R)
+    assert abs(f_len * R - 1) < 0.30, f_len * R
+    # a circular hole of radius R in a block: concave, the force pulls the water toward the hole
+    big = lattice_block(2 * R + 31, 2 * R + 31)
+    big[:, 1] += (R + 15) * D
+    rb = np.hypot(big[:, 0], big[:, 1])
+    block = big[rb >= R + 0.5 * D]
+    acc, kap, label = _accel(block)
+    rr = np.hypot(block[:, 0], block[:, 1])
+    s = (label == 1) & (rr < R + 2 * D)
+    assert s.sum() >= int(2 * np.pi * R * 0.8)
+    bias = kap[s].mean() + 1.0 / R
+    assert 0.0 <= bias * D < 0.04, bias
+    toward_hole = -(acc[s] * (block[s] / rr[s, None])).sum() * D * D / (2 * np.pi * R)
+    assert toward_hole > 0
+
+
+def test_force_scales_with_sigma_over_rho_and_only_on_surface():
+    P = ring_drop(8)
+    acc1, _, label = _accel(P, sigma=1.0, rho=1.0)
+    acc2, _, _ = _accel(P, sigma=0.0728, rho=998.2)
+    np.testing.assert_allclose(acc2, acc1 * 0.0728 / 998.2, rtol=1e-12, atol=1e-15)
+    assert np.all(acc1[label != 1] == 0.0)
