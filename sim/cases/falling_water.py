@@ -1,0 +1,477 @@
+"""Falling water: a constant discharge over a standard (WES) overflow crest into a free fall.
+
+The scene of Gotoh et al. (2003), SPEC.md section 2, in the vertical plane
+(x horizontal toward the fall, y up, origin at the outflow level below the
+crest apex):
+
+* An upstream tank of length ``L`` (``tank_length``, rounded to a whole number
+  of particles) between a vertical left wall and the vertical upstream face of
+  the weir. Its bottom is a piston (``n_wall`` wall + ``n_dummy`` dummy
+  layers, prescribed velocity ``(0, V)``) that rises at ``V = q / L``, so the
+  tank delivers the unit discharge ``q`` (m^2/s). The piston starts
+  ``tank_depth`` below the apex; the water starts at rest at ``level0 H_d``
+  above the apex, filling the tank and the upstream quadrant of the crest up
+  to the apex.
+* The crest follows the U.S. Army Corps of Engineers Waterways Experiment
+  Station (WES) standard overflow shape for a vertical upstream face, with
+  ``x`` from the apex and ``Y`` measured DOWN from it:
+
+  - downstream of the apex, ``x^1.85 = 2 H_d^0.85 Y`` for
+    ``0 <= x <= crest_end H_d``;
+  - upstream, the three tangent circular arcs of the WES upstream quadrant,
+    radii ``0.5 H_d``, ``0.2 H_d`` and ``0.04 H_d``, from the apex to
+    ``x = -0.175 H_d``, ``-0.276 H_d`` and the vertical upstream face at
+    ``x = -0.2818 H_d`` (the tangency point ``Y = 0.136 H_d`` follows from the
+    arcs; it is computed, not typed in);
+  - below ``x = crest_end H_d`` the weir face drops vertically to the outflow
+    level, so the water leaves the crest as a free nappe with air on both
+    sides (front = upper surface, back = lower surface).
+
+  The curves are approximated by straight wall segments (chords) no longer
+  than ``seg_len d``; the chord error is ``l^2 kappa / 8`` (below ``d/10`` for
+  the defaults, ``tests/test_falling_water.py`` measures it).
+* Wall particles lie behind the crest face in layers at normal offsets
+  ``(k + 1/2) d``, ``k = 0 .. n_wall + n_dummy - 1`` (the layout of
+  :mod:`sim.cases.base`), each layer resampled at an arc-length spacing of
+  about ``d`` with a particle on each of its sharp corners. The layers are the miter offsets of the face polyline, cut
+  where they fold (inside the small upstream arcs and the corner at
+  ``crest_end``): a point is kept only when its distance to the face equals its
+  layer offset, i.e. the layers are level sets of the distance to the face.
+* The ``domain`` box: fluid below the outflow level ``y = 0``, beyond the
+  downstream edge ``x = x_out`` or left of the tank is removed and counted by
+  the time loop.
+
+Design head. The WES crest is designed for the head ``H_d`` at which its
+discharge is ``q = C_d H_d^1.5``; ``C_d = 2.22 m^0.5/s`` is the design
+discharge coefficient of a high WES overflow crest with a vertical upstream
+face (4.03 ft^0.5/s; USACE Hydraulic Design Criteria sheets 111-3 and 122-1,
+USBR *Design of Small Dams* fig. 9-23 give C = 4.0 to 4.1 ft^0.5/s at the
+design head), so ``q = 0.05 m^2/s`` gives ``H_d = (q / C_d)^(2/3) = 0.0797 m``.
+
+Why these dimensions (the paper gives only ``q``, ``d``, ``dt`` and the
+particle counts, SPEC.md section 2): at ``d = 0.5 cm`` (preset ``paper``) a
+tank 0.80 m long and 0.40 m deep below the apex holds 15,360 fluid particles,
+close to the paper's 26,958 - 11,775 = 15,183; the piston then rises at
+6.25 cm/s and can run for ``(tank_depth - 1.5 H_d) / V = 4.5 s`` before it
+nears the crest. The paper's wall count (11,775 at d = 0.5 cm is 0.29 m^2 of
+wall material) implies solid-filled wall blocks; here the walls have the 2 +
+2 layers that the kernels (radius <= 4 d) can see, so the total count is
+lower (``tests/test_falling_water.py`` states how much). The fall of 0.6 m
+(apex to outflow level) is long enough for the nappe (thickness ``q / U``,
+3 particles at 0.5 m of fall) to break up before it leaves the domain, as in
+the paper, where breakup follows right after the crest. Reynolds number
+``q / nu = 5.0e4`` (the paper's 5.11e4 corresponds to ``nu = 0.978e-6``).
+
+Diagnostics logged with each frame (:func:`make_diagnostics`): ``q_crest``,
+the unit discharge through the vertical line ``x = 0`` over the apex,
+estimated from the particles in the strip ``|x| < q_strip d / 2``: each
+particle stands for the area ``d^2``, so ``int u dy = (1 / w) int int_strip
+u dA ~ sum_strip u_i d^2 / w`` with ``w = q_strip d``; ``head``, the water
+level in the middle half of the tank above the apex; ``n_fluid``. The exact
+time-mean discharge between frames, from particles crossing ``x = 0``, is
+:func:`crest_discharge`.
+
+References
+----------
+H. Gotoh, M. Hashimoto, H. Ikari and T. Sakai, Postprocessor of particle
+method for visual expression of falling water, Proc. Hydraulic Eng. JSCE
+(2003).
+U.S. Army Corps of Engineers, Hydraulic Design Criteria, sheets 111-2/1 to
+111-3 (WES standard spillway shapes) and 122-1 (discharge coefficients).
+U.S. Bureau of Reclamation, Design of Small Dams, 3rd ed. (1987), ch. 9.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..config import SolverConfig, param
+from ..errors import UserError
+from ..state import DUMMY, FLUID, ISOLATED, WALL
+from .base import CaseSetup, assemble, lattice
+
+#: WES upstream quadrant for a vertical upstream face: (radius, x at the arc's upstream end), in H_d
+WES_ARCS = ((0.5, -0.175), (0.2, -0.276), (0.04, None))  # the last arc ends at the vertical tangent
+
+
+@dataclass(frozen=True, kw_only=True)
+class Config(SolverConfig):
+    preset: str = param("quick", "", "parameter preset applied under TOML/--set values",
+                        choices=("quick", "paper", "custom"))
+    q: float = param(0.05, "m^2/s", "unit-width discharge supplied by the piston", min=0.0, min_exclusive=True)
+    C_d: float = param(2.22, "m^0.5/s", "WES design discharge coefficient, q = C_d H_d^1.5",
+                       min=0.0, min_exclusive=True)
+    H_d: float = param(0.0, "m", "design head of the crest (0: from q = C_d H_d^1.5)", min=0.0)
+    tank_length: float = param(0.5, "m", "length of the upstream tank (piston width)",
+                               min=0.0, min_exclusive=True)
+    tank_depth: float = param(0.5, "m", "initial depth of the piston's top face below the apex",
+                              min=0.0, min_exclusive=True)
+    level0: float = param(1.0, "H_d", "initial water level above the apex", min=0.0)
+    crest_end: float = param(1.0, "H_d", "length of the WES downstream curve before the vertical drop",
+                             min=0.0, min_exclusive=True)
+    fall_height: float = param(0.6, "m", "height of the apex above the outflow level",
+                               min=0.0, min_exclusive=True)
+    x_out: float = param(0.8, "m", "downstream edge of the domain, from the apex", min=0.0, min_exclusive=True)
+    freeboard: float = param(3.0, "H_d", "height of the left tank wall above the apex", min=0.0,
+                             min_exclusive=True)
+    seg_len: float = param(1.0, "d", "longest straight wall segment of the crest polyline",
+                           min=0.0, min_exclusive=True, max=4.0)
+    n_wall: int = param(2, "", "wall particle layers (in the pressure equation)", min=1)
+    n_dummy: int = param(2, "", "dummy particle layers behind them", min=0)
+    q_strip: float = param(2.0, "d", "width of the strip over the apex that estimates q_crest",
+                           min=0.0, min_exclusive=True)
+    piston_margin: float = param(1.5, "H_d", "closest approach of the piston to the apex at t_end", min=0.0)
+    # solver defaults that suit this scene (the quick preset)
+    d: float = param(0.01, "m", "particle diameter (lattice spacing l0)", min=0.0, min_exclusive=True)
+    t_end: float = param(3.0, "s", "end time of the run", min=0.0, min_exclusive=True)
+    output_dt: float = param(0.02, "s", "interval between snapshots", min=0.0, min_exclusive=True)
+    dt_max: float = param(5e-4, "s", "largest time step", min=0.0, min_exclusive=True)
+    sigma: float = param(0.0728, "N/m", "surface tension coefficient (0: not computed)", min=0.0)
+
+    def __post_init__(self):
+        super().__post_init__()
+        hd = design_head(self)
+        if hd < 3 * self.d:
+            raise UserError(f"The design head H_d = {hd:.4g} m is under 3 particle diameters; "
+                            f"lower d (now {self.d} m) or raise q.")
+        if self.tank_length < 4 * self.d:
+            raise UserError(f"tank_length = {self.tank_length} m is under 4 particle diameters; enlarge it.")
+        if self.fall_height <= self.tank_depth + 2 * (self.n_wall + self.n_dummy) * self.d:
+            raise UserError(f"fall_height = {self.fall_height} m must exceed tank_depth = {self.tank_depth} m "
+                            f"plus the piston's layers, so that the tank lies above the outflow level; "
+                            f"raise fall_height or lower tank_depth.")
+        travel = self.q / self.tank_length * self.t_end
+        room = self.tank_depth - self.piston_margin * hd
+        if travel > room:
+            raise UserError(f"The piston would rise {travel:.3g} m by t_end = {self.t_end} s, more than the "
+                            f"{max(room, 0):.3g} m the tank allows; raise tank_depth or tank_length, "
+                            f"or shorten t_end.")
+        if self.x_out <= self.crest_end * hd + 4 * self.d:
+            raise UserError(f"x_out = {self.x_out} m must lie beyond the crest's edge; raise it.")
+
+
+#: preset values applied under explicit TOML / --set values (defaults < preset < TOML < --set)
+PRESETS = {
+    "quick": {"d": 0.01, "tank_length": 0.5, "tank_depth": 0.5, "fall_height": 0.6, "x_out": 0.8,
+              "t_end": 3.0, "dt_max": 5e-4, "output_dt": 0.02},
+    "custom": {},
+    "paper": {"d": 0.005, "tank_length": 0.8, "tank_depth": 0.4, "fall_height": 0.6, "x_out": 0.8,
+              "t_end": 3.0, "dt_max": 0.5e-4, "output_dt": 0.01},
+}
+
+
+def design_head(cfg) -> float:
+    """``H_d`` (m): ``cfg.H_d`` when set, else from ``q = C_d H_d^1.5``."""
+    return float(cfg.H_d) if cfg.H_d > 0 else float((cfg.q / cfg.C_d) ** (2.0 / 3.0))
+
+
+# --------------------------------------------------------------------------- crest geometry
+def wes_depth(x, H_d):
+    """Depth ``Y`` (m, downward) of the WES downstream profile, ``x^1.85 = 2 H_d^0.85 Y``."""
+    x = np.asarray(x, float)
+    return np.maximum(x, 0.0) ** 1.85 / (2.0 * H_d ** 0.85)
+
+
+def wes_upstream_arcs(H_d: float):
+    """The three tangent arcs of the WES upstream quadrant, apex at the origin, y up.
+
+    Returns a list of ``(centre (2,), radius, angle_start, angle_end)`` from the
+    upstream face to the apex (angles in rad about the centre, decreasing:
+    the path turns clockwise), and the point ``(x_u, y_u)`` where the last
+    arc meets the vertical upstream face.
+    """
+    c = np.array([0.0, -0.5 * H_d])  # arc 1 centre: below the apex
+    a_end = np.pi / 2  # the apex, straight above the centre
+    arcs = []  # built from the apex upstream, reversed at the end
+    p = c_old = None
+    for k, (rad, x_end) in enumerate(WES_ARCS):
+        r = rad * H_d
+        if k > 0:
+            # tangent continuation: the new centre lies on the line from the junction to the old centre
+            u = (c_old - p) / np.linalg.norm(c_old - p)
+            c = p + r * u
+            a_end = float(np.arctan2(p[1] - c[1], p[0] - c[0]))
+        # upstream end of this arc: at x = x_end H_d on its upper half, or the vertical tangent
+        a_start = np.pi if x_end is None else float(np.arccos((x_end * H_d - c[0]) / r))
+        p = c + r * np.array([np.cos(a_start), np.sin(a_start)])
+        arcs.append((c.copy(), r, a_start, a_end))
+        c_old = c.copy()
+    arcs.reverse()
+    return arcs, (float(p[0]), float(p[1]))
+
+
+def _sample_arc(c, r, a0, a1, max_len):
+    n = max(1, int(np.ceil(abs(a1 - a0) * r / max_len - 1e-9)))
+    a = np.linspace(a0, a1, n + 1)
+    return c + r * np.column_stack([np.cos(a), np.sin(a)])
+
+
+def _sample_wes(H_d, x_end, max_len, y_apex):
+    """Chord vertices of the WES downstream curve at (nearly) equal arc length <= max_len."""
+    xs = np.linspace(0.0, x_end, 4001)
+    ys = -wes_depth(xs, H_d)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(xs), np.diff(ys)))])
+    n = max(1, int(np.ceil(s[-1] / max_len - 1e-9)))
+    xv = np.interp(np.linspace(0.0, s[-1], n + 1), s, xs)
+    xv[0], xv[-1] = 0.0, x_end
+    return np.column_stack([xv, y_apex - wes_depth(xv, H_d)])
+
+
+def crest_face(H_d: float, d: float, *, crest_end: float, seg_len: float, y_apex: float,
+               y_up_bottom: float, y_down_bottom: float) -> np.ndarray:
+    """The wetted face of the weir as a polyline (K, 2), from upstream to downstream.
+
+    Vertical upstream face from ``y_up_bottom`` to the upstream quadrant, the
+    three WES arcs to the apex at ``(0, y_apex)``, the WES curve to
+    ``x = crest_end H_d``, then the vertical downstream face to
+    ``y_down_bottom``. The solid lies to the right of the direction of travel.
+    Curved parts are chords no longer than ``seg_len d``.
+    """
+    max_len = seg_len * d
+    arcs, (x_u, y_u) = wes_upstream_arcs(H_d)
+    parts = [np.array([[x_u, y_up_bottom]])]
+    for c, r, a0, a1 in arcs:
+        parts.append(_sample_arc(c + [0.0, y_apex], r, a0, a1, max_len))
+    x_end = crest_end * H_d
+    parts.append(_sample_wes(H_d, x_end, max_len, y_apex))
+    parts.append(np.array([[x_end, y_down_bottom]]))
+    v = np.concatenate(parts)
+    keep = np.concatenate([[True], np.hypot(*np.diff(v, axis=0).T) > 1e-12 * d])
+    return v[keep]
+
+
+def _segment_distance(p: np.ndarray, v: np.ndarray, chunk: int = 4096) -> np.ndarray:
+    """Distance of each point ``p`` (M, 2) to the polyline ``v`` (K, 2)."""
+    a, b = v[:-1], v[1:]
+    ab = b - a
+    L2 = np.maximum((ab ** 2).sum(1), 1e-300)
+    out = np.empty(len(p))
+    for s in range(0, len(p), chunk):
+        q = p[s:s + chunk, None, :]
+        t = np.clip(((q - a) * ab).sum(-1) / L2, 0.0, 1.0)
+        proj = a + t[..., None] * ab
+        out[s:s + chunk] = np.sqrt(((q - proj) ** 2).sum(-1)).min(1)
+    return out
+
+
+def _inside_polygon(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Even-odd test of points (M, 2) against a closed polygon (K, 2) (vectorised crossings)."""
+    a = poly
+    b = np.roll(poly, -1, axis=0)
+    x, y = p[:, 0:1], p[:, 1:2]
+    cond = (a[:, 1] > y) != (b[:, 1] > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+    return (np.count_nonzero(cond & (x < xc), axis=1) % 2) == 1
+
+
+def _miter_offset(v: np.ndarray, off: float) -> np.ndarray:
+    """Vertices of the polyline ``v`` offset by ``off`` to the right (into the solid), miter joins."""
+    t = np.diff(v, axis=0)
+    t /= np.hypot(t[:, 0], t[:, 1])[:, None]
+    nseg = np.column_stack([t[:, 1], -t[:, 0]])  # right-hand normal
+    nv = np.empty_like(v)
+    nv[0], nv[-1] = nseg[0], nseg[-1]
+    m = nseg[:-1] + nseg[1:]
+    m /= np.maximum(np.hypot(m[:, 0], m[:, 1]), 1e-300)[:, None]
+    cosh = np.maximum((m * nseg[:-1]).sum(1), 1e-6)
+    nv[1:-1] = m / cosh[:, None]
+    return v + off * nv
+
+
+def _resample(points: np.ndarray, spacing: float, corner_deg: float = 25.0) -> np.ndarray:
+    """Points at about ``spacing`` along an ordered point chain, with a point on every corner.
+
+    The chain is cut at its corners (turns sharper than ``corner_deg``, at
+    least ``spacing / 2`` apart) and each piece is divided into whole
+    intervals of about ``spacing``, end points included, so that the sharp
+    corners of a layer (the miter corners, the ends of the folds) hold a
+    particle and a convex corner of the wall has no hole.
+    """
+    if len(points) < 2:
+        return points.copy()
+    seg = np.diff(points, axis=0)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
+    ang = np.arctan2(seg[:, 1], seg[:, 0])
+    turn = np.abs((np.diff(ang) + np.pi) % (2 * np.pi) - np.pi)
+    cand = s[1:-1][turn > np.radians(corner_deg)]
+    cuts = [0.0]
+    for c in cand:
+        if c - cuts[-1] >= 0.5 * spacing and s[-1] - c >= 0.5 * spacing:
+            cuts.append(float(c))
+    cuts.append(float(s[-1]))
+    si = [np.array([0.0])]
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        n = max(1, int(round((b - a) / spacing)))
+        si.append(a + (b - a) * np.arange(1, n + 1) / n)
+    si = np.concatenate(si)
+    return np.column_stack([np.interp(si, s, points[:, 0]), np.interp(si, s, points[:, 1])])
+
+
+def face_layers(face: np.ndarray, d: float, n_layers: int) -> list[np.ndarray]:
+    """Particle centres of each wall layer behind the face polyline.
+
+    Layer ``k`` is the set of points at distance ``(k + 1/2) d`` from the face
+    on its solid side: the miter offset of the face, sampled at ``d / 20``,
+    with the points whose distance to the face falls short of the offset
+    removed (the folds inside convex parts), resampled at arc-length spacing
+    about ``d``.
+    """
+    layers = []
+    for k in range(n_layers):
+        off = (k + 0.5) * d
+        ov = _miter_offset(face, off)
+        seg = np.hypot(*np.diff(ov, axis=0).T)
+        # dense samples along the offset polyline (vectorised per segment)
+        m = np.maximum(1, np.ceil(seg / (0.05 * d)).astype(int))
+        seg_id = np.repeat(np.arange(len(seg)), m)
+        frac = (np.arange(m.sum()) - np.repeat(np.cumsum(m) - m, m)) / np.repeat(m, m)
+        dense = ov[seg_id] + frac[:, None] * (ov[seg_id + 1] - ov[seg_id])
+        dense = np.vstack([dense, ov[-1:]])
+        dist = _segment_distance(dense, face)
+        kept = dense[dist >= off - 0.02 * d]
+        layers.append(_resample(kept, d))
+    return layers
+
+
+# --------------------------------------------------------------------------- case
+@dataclass(frozen=True)
+class Geometry:
+    """Derived dimensions of the scene (m), all in the case's coordinates."""
+
+    H_d: float
+    L: float          # effective tank length (whole particles)
+    V: float          # piston speed q / L (m/s)
+    x_u: float        # upstream face of the weir
+    x_tank0: float    # inner face of the left tank wall
+    y_apex: float
+    y_piston0: float  # initial top face of the piston
+    y_level0: float   # initial water level
+    y_wall_top: float
+    x_end: float      # downstream edge of the crest curve
+    face: np.ndarray  # crest face polyline
+
+
+def geometry(cfg: Config) -> Geometry:
+    """The derived dimensions and the crest face polyline of ``cfg``."""
+    d = cfg.d
+    H_d = design_head(cfg)
+    nl = cfg.n_wall + cfg.n_dummy
+    L = max(4, int(round(cfg.tank_length / d))) * d
+    y_apex = cfg.fall_height
+    y_p0 = y_apex - cfg.tank_depth
+    arcs, (x_u, _) = wes_upstream_arcs(H_d)
+    face = crest_face(H_d, d, crest_end=cfg.crest_end, seg_len=cfg.seg_len, y_apex=y_apex,
+                      y_up_bottom=y_p0 - nl * d, y_down_bottom=-nl * d)
+    return Geometry(H_d=H_d, L=L, V=cfg.q / L, x_u=x_u, x_tank0=x_u - L, y_apex=y_apex,
+                    y_piston0=y_p0, y_level0=y_apex + cfg.level0 * H_d,
+                    y_wall_top=y_apex + cfg.freeboard * H_d, x_end=cfg.crest_end * H_d, face=face)
+
+
+def solid_polygon(geo: Geometry, d: float, n_layers: int) -> np.ndarray:
+    """The weir body as a closed polygon (the face closed below its lowest point)."""
+    face = geo.face
+    y_low = min(face[0, 1], face[-1, 1]) - n_layers * d
+    return np.vstack([face, [[face[-1, 0], y_low], [face[0, 0], y_low]]])
+
+
+def crest_discharge(run_dir: str | Path, t_window=None, x_line: float = 0.0) -> dict:
+    """Time-mean unit discharge through the vertical line ``x = x_line`` from the frames.
+
+    Between consecutive frames, every fluid particle (matched by ``id``) that
+    went from ``x < x_line`` to ``x >= x_line`` adds ``d^2``, one that went
+    back subtracts it; the net area over the elapsed time is the discharge
+    (m^2/s). Exact for the particles' motion as sampled by the frames.
+
+    Returns ``{"q": mean over the window, "t": (K,), "q_t": (K,) per interval}``.
+    """
+    from .. import io
+
+    frames = io.list_frames(run_dir)
+    if len(frames) < 2:
+        raise UserError(f"'{run_dir}' holds fewer than two frames; run the case longer.")
+    ts, qs = [], []
+    prev = io.read_snapshot(frames[0])
+    for f in frames[1:]:
+        cur = io.read_snapshot(f)
+        fp, fc = prev["kind"] == FLUID, cur["kind"] == FLUID
+        ids, ip, ic = np.intersect1d(prev["id"][fp], cur["id"][fc], return_indices=True)
+        x0 = prev["pos"][fp][ip, 0]
+        x1 = cur["pos"][fc][ic, 0]
+        net = np.count_nonzero((x0 < x_line) & (x1 >= x_line)) - np.count_nonzero((x0 >= x_line) & (x1 < x_line))
+        dt = cur["t"] - prev["t"]
+        ts.append(0.5 * (cur["t"] + prev["t"]))
+        qs.append(net * cur["d"] ** 2 / dt if dt > 0 else np.nan)
+        prev = cur
+    ts, qs = np.array(ts), np.array(qs)
+    if t_window is None:
+        t_window = (ts[-1] / 2, ts[-1] + 1.0)
+    sel = (ts >= t_window[0]) & (ts <= t_window[1])
+    return {"q": float(np.nanmean(qs[sel])) if sel.any() else float("nan"), "t": ts, "q_t": qs}
+
+
+def make_diagnostics(geo: Geometry, d: float, q_strip: float):
+    """``f(state) -> dict`` of ``q_crest`` (m^2/s), ``head`` (m) and ``n_fluid`` (module docstring)."""
+    w = q_strip * d
+    xa = 0.25 * geo.L + geo.x_tank0
+    xb = 0.75 * geo.L + geo.x_tank0
+
+    def diagnostics(state) -> dict:
+        fl = state.kind == FLUID
+        x, y = state.pos[:, 0], state.pos[:, 1]
+        strip = fl & (np.abs(x) < 0.5 * w) & (y > geo.y_apex - d)
+        q_crest = float(state.vel[strip, 0].sum() * d * d / w)
+        tank = fl & (x > xa) & (x < xb) & (state.label != ISOLATED)
+        head = float(y[tank].max() + 0.5 * d - geo.y_apex) if tank.any() else float("nan")
+        return {"q_crest": q_crest, "head": head, "n_fluid": int(np.count_nonzero(fl))}
+
+    return diagnostics
+
+
+def build(cfg: Config) -> CaseSetup:
+    """The falling-water scene of ``cfg`` (module docstring)."""
+    d = cfg.d
+    nl = cfg.n_wall + cfg.n_dummy
+    geo = geometry(cfg)
+
+    # crest: wall and dummy layers behind the face
+    layers = face_layers(geo.face, d, nl)
+    crest_pos = np.concatenate(layers)
+    crest_kind = np.concatenate([np.full(len(p), WALL if k < cfg.n_wall else DUMMY, np.int8)
+                                 for k, p in enumerate(layers)])
+
+    # left tank wall: nl columns left of x_tank0, from below the piston to the wall top
+    left = lattice(geo.x_tank0 - nl * d, geo.x_tank0, geo.y_piston0 - nl * d, geo.y_wall_top, d)
+    left_layer = np.floor((geo.x_tank0 - left[:, 0]) / d + 1e-9).astype(int)
+    left_kind = np.where(left_layer < cfg.n_wall, WALL, DUMMY).astype(np.int8)
+
+    # piston: nl rows under the tank, moving up at V
+    piston = lattice(geo.x_tank0, geo.x_u, geo.y_piston0 - nl * d, geo.y_piston0, d)
+    p_layer = np.floor((geo.y_piston0 - piston[:, 1]) / d + 1e-9).astype(int)
+    piston_kind = np.where(p_layer < cfg.n_wall, WALL, DUMMY).astype(np.int8)
+
+    # water at rest: the tank and the upstream quadrant up to the apex, below the initial level
+    cand = lattice(geo.x_tank0, 0.0, geo.y_piston0, geo.y_level0, d)
+    solid = solid_polygon(geo, d, nl)
+    ok = (~_inside_polygon(cand, solid)) & (_segment_distance(cand, geo.face) >= 0.5 * d * (1 - 1e-6))
+    fluid = cand[ok]
+
+    state = assemble(fluid, [(crest_pos, crest_kind), (left, left_kind),
+                             (piston, piston_kind, (0.0, geo.V))], d)
+    domain = (geo.x_tank0 - (nl + 2) * d, cfg.x_out, 0.0, geo.y_wall_top + 0.2)
+    n_wall = int(np.count_nonzero(state.kind == WALL))
+    n_dummy = int(np.count_nonzero(state.kind == DUMMY))
+    info = {
+        "H_d": geo.H_d, "tank_length": geo.L, "piston_speed": geo.V, "apex_x": 0.0, "apex_y": geo.y_apex,
+        "x_upstream_face": geo.x_u, "x_crest_edge": geo.x_end,
+        "y_crest_edge": float(geo.y_apex - wes_depth(geo.x_end, geo.H_d)),
+        "y_piston0": geo.y_piston0, "y_level0": geo.y_level0, "crest_vertices": int(len(geo.face)),
+        "n_fluid": int(len(fluid)), "n_wall": n_wall, "n_dummy": n_dummy,
+        "n_piston": int(len(piston)), "n_total": int(state.N),
+        "reynolds": cfg.q / cfg.nu if cfg.nu > 0 else float("inf"),
+    }
+    return CaseSetup(state=state, domain=domain, diagnostics=make_diagnostics(geo, d, cfg.q_strip),
+                     info=info)
