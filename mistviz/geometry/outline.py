@@ -34,7 +34,7 @@ diameter inside the water edge.
 
 Rings come out counter-clockwise for exteriors and clockwise for holes
 (water on the left), simplified by Douglas-Peucker with a tolerance of
-``simplify * d`` (default ``0.05 d``, far below the ``d/2`` accuracy asked of
+``simplify * d`` (default ``0.02 d``, far below the ``d/2`` accuracy asked of
 the edge).
 
 References
@@ -46,9 +46,12 @@ a smooth iso-line (Lorensen & Cline 1987, marching squares).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
+
+from sim.errors import UserError
 
 from .kernels import points_in_ring, splat_coverage
 
@@ -63,17 +66,21 @@ class OutlineParams:
     cutoff : kernel cut-off radius in units of ``sigma``, default 3.
     offset : distance of a flat edge outside the outermost centres (d), 0.5.
     cells_per_d : grid nodes per particle diameter, default 4.
-    simplify : Douglas-Peucker tolerance (d), default 0.05; 0 keeps every
+    simplify : Douglas-Peucker tolerance (d), default 0.02; 0 keeps every
         marching-squares vertex.
     min_area : rings enclosing less than this area (d^2) are dropped, 0.25.
+    max_cells : largest coverage grid (nodes), default 2^25 (256 MiB); a wider
+        spread of water gets a coarser grid (down to 2 nodes per d, with a
+        warning), beyond that a :class:`UserError`.
     """
 
     sigma: float = 0.6
     cutoff: float = 3.0
     offset: float = 0.5
     cells_per_d: float = 4.0
-    simplify: float = 0.05
+    simplify: float = 0.02
     min_area: float = 0.25
+    max_cells: int = 2**25
 
     def __post_init__(self):
         for name in ("sigma", "cutoff", "cells_per_d"):
@@ -121,8 +128,16 @@ def coverage_field(pos: np.ndarray, d: float, params: OutlineParams | None = Non
     """
     prm = params or OutlineParams()
     sigma, rc = prm.sigma * d, prm.cutoff * prm.sigma * d
-    h = d / prm.cells_per_d
     pos = np.ascontiguousarray(pos, dtype=np.float64).reshape(-1, 2)
+    span = pos.max(axis=0) - pos.min(axis=0) + 2 * rc + 4 * d
+    cpd = min(prm.cells_per_d, float(np.sqrt(prm.max_cells / np.prod(span / d))))
+    if cpd < 2.0:
+        raise UserError(f"The water spans {span[0] / d:.0f} d by {span[1] / d:.0f} d, too wide for an "
+                        f"outline grid of {prm.max_cells} nodes; raise OutlineParams.max_cells.")
+    if cpd < prm.cells_per_d:
+        warnings.warn(f"outline grid coarsened to {cpd:.2f} nodes per particle diameter to stay under "
+                      f"{prm.max_cells} nodes", RuntimeWarning, stacklevel=3)
+    h = d / cpd
     pad = rc + 2 * h
     lo = pos.min(axis=0) - pad
     n = (np.ceil((pos.max(axis=0) + pad - lo) / h) + 1).astype(np.int64)
@@ -153,6 +168,7 @@ def fluid_outline(pos: np.ndarray, d: float, params: OutlineParams | None = None
     if len(pos) == 0:
         return []
     F, (x0, y0), h, level = coverage_field(pos, d, prm)
+    cpd = d / h
     if F.max() <= level:
         return []
     # positive_orientation="high": rings run counter-clockwise around high
@@ -164,7 +180,7 @@ def fluid_outline(pos: np.ndarray, d: float, params: OutlineParams | None = None
         if len(c) < 4 or not np.array_equal(c[0], c[-1]):
             continue  # open contours cannot occur on the padded grid
         if prm.simplify > 0:
-            c = approximate_polygon(c, tolerance=prm.simplify / prm.cells_per_d)
+            c = approximate_polygon(c, tolerance=prm.simplify * cpd)  # in grid cells
             if len(c) < 4:
                 continue
         ring = np.column_stack([x0 + c[:-1, 0] * h, y0 + c[:-1, 1] * h])
