@@ -76,7 +76,15 @@ def save_png(img: np.ndarray, path: str | Path) -> Path:
     path = Path(path)
     with atomic_path(path, suffix=".png") as tmp:
         Image.fromarray(np.ascontiguousarray(img, dtype=np.uint8)).save(tmp, format="PNG")
+        publish_mode(tmp)
     return path
+
+
+def publish_mode(path: str | Path) -> None:
+    """Give a file made by ``mkstemp`` (mode 0600) the mode a new file gets (umask)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(path, 0o666 & ~mask)
 
 
 def read_png(path: str | Path) -> np.ndarray:

@@ -75,27 +75,29 @@ class Quality:
     antialias : adaptive supersampling on or off (``+A``).
     aa_threshold : colour difference that triggers supersampling (``+A0.x``).
     aa_depth : supersampling recursion depth (``+R``), up to ``depth^2`` rays.
-    media_samples : minimum samples along each ray in the mist (``samples``).
-    media_aa_level, media_aa_threshold : adaptive media sampling (method 3).
+    media_intervals : intervals each ray through the mist is split into
+        (``intervals``; adaptive sampling, ``method 3``, inside each).
+    media_samples : samples in each interval (``samples``). Too few
+        over-estimate the extinction of a peaked density (one interval of 10
+        samples gives 14 % too much optical depth through a Gaussian blob).
     max_trace_level : reflection/refraction depth before a ray stops.
     """
 
     antialias: bool
     aa_threshold: float
     aa_depth: int
+    media_intervals: int
     media_samples: int
-    media_aa_level: int
-    media_aa_threshold: float
     max_trace_level: int
 
 
 # Chosen from benchmarks/bench_povray_quality.py (error against a reference
 # render versus wall time): see that script's table.
 QUALITY = {
-    "draft": Quality(antialias=False, aa_threshold=0.3, aa_depth=2, media_samples=10,
-                     media_aa_level=2, media_aa_threshold=0.2, max_trace_level=8),
-    "final": Quality(antialias=True, aa_threshold=0.1, aa_depth=3, media_samples=30,
-                     media_aa_level=3, media_aa_threshold=0.1, max_trace_level=12),
+    "draft": Quality(antialias=False, aa_threshold=0.3, aa_depth=2, media_intervals=4,
+                     media_samples=5, max_trace_level=8),
+    "final": Quality(antialias=True, aa_threshold=0.1, aa_depth=3, media_intervals=8,
+                     media_samples=10, max_trace_level=12),
 }
 
 
@@ -269,6 +271,7 @@ def write_df3(path: str | Path, density: np.ndarray) -> float:
         with open(tmp, "wb") as fh:
             fh.write(struct.pack(">3H", *rho.shape))
             fh.write(np.ascontiguousarray(voxels).tobytes())
+        C.publish_mode(tmp)
     return rmax
 
 
@@ -281,12 +284,19 @@ def read_df3(path: str | Path) -> np.ndarray:
 
 
 def _media(scene: Scene, layer: VolumeLayer, df3_name: str, rmax: float) -> str:
-    """A scattering medium over the grid; the box spans the cells (half a cell beyond
-    the outer cell centres), the DF3's unit cube scaled onto it."""
+    """A scattering medium over the grid, the DF3's unit cube scaled onto it.
+
+    With ``interpolate 1`` (trilinear) POV-Ray 3.7 places voxel ``j`` of ``m`` at
+    ``j / m`` of the unit cube and interpolates the last voxel towards the first
+    (it wraps). The DF3 therefore holds the grid padded with one empty cell on
+    every side (``m = n + 2``, see :func:`write_scene`), and the cube spans
+    ``origin - spacing`` to ``origin + (n + 1) * spacing``: cell ``i`` lands on
+    ``origin + i * spacing`` and the density falls to zero one cell outside."""
     o = np.asarray(layer.origin, dtype=np.float64)
     s = np.asarray(layer.spacing, dtype=np.float64)
     n = np.asarray(layer.shape, dtype=np.float64)
-    lo, size = o - 0.5 * s, n * s
+    lo = o - s
+    size = (n + 2.0) * s
     mat = layer.material
     sigma_t = float(layer.extinction) * rmax                       # 1/m at the densest cell
     scat = np.clip(np.asarray(mat.scattering, dtype=np.float64), 0.0, 1.0)
@@ -299,8 +309,7 @@ def _media(scene: Scene, layer: VolumeLayer, df3_name: str, rmax: float) -> str:
     return (f"// layer {layer.name}: {layer.shape} cells, peak extinction {_f(sigma_t)} 1/m\n"
             f"box {{ {_v(lo)}, {_v(lo + size)}\n  hollow\n  pigment {{ rgbt 1 }}\n"
             f"  interior {{ media {{\n"
-            f"    method 3 intervals 1 samples Mist_Samples\n"
-            f"    aa_level Mist_AA_Level aa_threshold Mist_AA_Threshold\n"
+            f"    method 3 intervals Mist_Intervals samples Mist_Samples\n"
             f"    scattering {{ 1, rgb {_v(frac * sigma_t * scat)} extinction {_f(1.0 / frac)} }}\n"
             f"    absorption rgb {_v(absorb)}\n"
             f"    emission rgb {_v(emis)}\n"
@@ -316,9 +325,8 @@ def scene_text(scene: Scene, width: int, height: int, df3: dict[str, float] | No
     head = ("// Written by mistviz.backends.povray; render with: povray scene.ini\n"
             "#version 3.7;\n"
             f"#ifndef (Max_Trace) #declare Max_Trace = {q.max_trace_level}; #end\n"
+            f"#ifndef (Mist_Intervals) #declare Mist_Intervals = {q.media_intervals}; #end\n"
             f"#ifndef (Mist_Samples) #declare Mist_Samples = {q.media_samples}; #end\n"
-            f"#ifndef (Mist_AA_Level) #declare Mist_AA_Level = {q.media_aa_level}; #end\n"
-            f"#ifndef (Mist_AA_Threshold) #declare Mist_AA_Threshold = {q.media_aa_threshold}; #end\n"
             "global_settings { assumed_gamma 1.0 max_trace_level Max_Trace adc_bailout 1/255\n"
             "  ambient_light rgb 1 }\n\n")
     parts = [head, _camera(scene, width, height), _lights(scene), "\n", _background(scene)]
@@ -349,9 +357,8 @@ def ini_text(width: int, height: int, quality: str) -> str:
              f"Antialias_Threshold={q.aa_threshold}", f"Antialias_Depth={q.aa_depth}",
              "Sampling_Method=1",
              f"Declare=Max_Trace={q.max_trace_level}",
-             f"Declare=Mist_Samples={q.media_samples}",
-             f"Declare=Mist_AA_Level={q.media_aa_level}",
-             f"Declare=Mist_AA_Threshold={q.media_aa_threshold}"]
+             f"Declare=Mist_Intervals={q.media_intervals}",
+             f"Declare=Mist_Samples={q.media_samples}"]
     return "\n".join(lines) + "\n"
 
 
@@ -374,23 +381,25 @@ def write_scene(scene: Scene, folder: str | Path, *, width: int = 640, height: i
              if C.enabled(scene, v.name) and np.size(v.density) and np.any(np.asarray(v.density) > 0)]
     for i, layer in enumerate(drawn):
         fname = "mist.df3" if i == 0 else f"mist_{i}.df3"
-        df3[fname] = (layer, write_df3(folder / fname, layer.density))
+        padded = np.pad(np.asarray(layer.density, dtype=np.float64), 1)  # see _media
+        df3[fname] = (layer, write_df3(folder / fname, padded))
     for stale in folder.glob("mist*.df3"):
         if stale.name not in df3:
             stale.unlink()
-    write_text_atomic(folder / "scene.pov", scene_text(scene, width, height, df3))
     ini = ini_text(width, height, quality)
     if settings is not None:
         ini = _override(ini, settings)
-    write_text_atomic(folder / "scene.ini", ini)
+    for name, text in (("scene.pov", scene_text(scene, width, height, df3)), ("scene.ini", ini)):
+        write_text_atomic(folder / name, text)
+        C.publish_mode(folder / name)
     return folder / "scene.ini"
 
 
 def _override(ini: str, q: Quality) -> str:
     new = {"Antialias": "on" if q.antialias else "off", "Antialias_Threshold": str(q.aa_threshold),
            "Antialias_Depth": str(q.aa_depth)}
-    decl = {"Max_Trace": q.max_trace_level, "Mist_Samples": q.media_samples,
-            "Mist_AA_Level": q.media_aa_level, "Mist_AA_Threshold": q.media_aa_threshold}
+    decl = {"Max_Trace": q.max_trace_level, "Mist_Intervals": q.media_intervals,
+            "Mist_Samples": q.media_samples}
     out = []
     for line in ini.splitlines():
         key = line.split("=", 1)[0]
