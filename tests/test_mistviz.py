@@ -286,6 +286,26 @@ def test_slab_sides_of_a_disc_have_smooth_radial_normals():
     assert side.sum() == 2 * len(bodies[0][0])
 
 
+def test_sharp_corners_get_duplicated_vertices_with_their_faces_normals():
+    from mistviz.geometry.slab import extrude_body
+
+    sq = np.array([[0, 0], [4, 0], [4, 4], [0, 4]], float) * D          # ccw
+    hole = np.array([[1, 1], [1, 2], [2, 2], [2, 1]], float) * D       # cw
+    pts, faces, nrm = extrude_body(sq, [hole], 10 * D)
+    topo = mesh_topology(pts, faces)
+    assert topo["boundary"] == topo["nonmanifold"] == topo["misoriented"] == 0
+    assert signed_volume(pts, faces) == pytest.approx(15 * D * D * 10 * D, rel=1e-12)
+    side = np.abs(nrm[:, 2]) < 0.5
+    assert side.sum() == 2 * 2 * (4 + 4)                         # every corner split in two
+    # each side normal is one of the four axis directions (flat walls, no bevel)
+    assert np.allclose(np.abs(nrm[side]).max(axis=1), 1.0)
+    # the hole's walls face into the hole: its corners at x = 1 d carry +x (the
+    # wall x = 1 d) or +y / -y (the walls y = 1 d, y = 2 d), never -x
+    at = side & np.isclose(pts[:, 0], D)
+    got = {tuple(v) for v in np.rint(nrm[at]).astype(int)}
+    assert got == {(1, 0, 0), (0, 1, 0), (0, -1, 0)}
+
+
 # ---------------------------------------------------------------- scene
 def test_scene_layers_and_bead_count():
     from mistviz.build import build_scene
