@@ -12,7 +12,8 @@ Layers (:data:`mistviz.scene.LAYERS`), each computed only when asked for:
              every surface particle (label 1), material WATER.
 ``mist``     VolumeLayer "mist": the SPS clouds of the isolated particles
              (label 2) in ``mist_rows`` rows, as a droplet number density
-             (1/m^3) and weighted splat points, material MIST; built only when
+             (1/m^3) and weighted splat points (at most ``mist_points`` = 256
+             per cloud and row), material MIST; built only when
              the snapshot has isolated particles. Without a mist file the
              Gaussian fallback of :mod:`mistviz.geometry.mist` is used and a
              warning says so.
