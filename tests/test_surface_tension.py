@@ -18,6 +18,9 @@ Tiers and tolerances
   (measured: 0.97 to 1.06 and 0.95 to 0.99). Nomura's sector form reads
   ``2/3`` of the curvature for ``R >> r_st`` (its continuum limit; measured
   0.64 to 0.71): its ratio must lie in [0.58, 0.76], clearly apart from 1.
+* Clusters of 2 to 6 particles: the fraction falls below the calibration
+  shift; the curvature stays within its bound ``2 / d`` (an unbounded one
+  shot particles out of the jet at 90 m/s) and pulls the cluster together.
 * Lattice-cut drops (a jagged staircase surface) and a circular hole in a
   block (a concave surface), R = 8, 12, 16 d: the staircase reads the
   curvature high by a bias between 0 and 0.04 / d (the tips of the steps see
@@ -173,3 +176,28 @@ def test_force_scales_with_sigma_over_rho_and_only_on_surface():
     acc2, _, _ = _accel(P, sigma=0.0728, rho=998.2)
     np.testing.assert_allclose(acc2, acc1 * 0.0728 / 998.2, rtol=1e-12, atol=1e-15)
     assert np.all(acc1[label != 1] == 0.0)
+    # a list that reaches r_st + d/2 is used as is and gives the same result
+    kind = np.zeros(len(P), np.int8)
+    _, n = classify_particles(P, kind, D)
+    start, idx = build_neighbours(P, 4.6 * D)
+    acc3 = surface_tension_accel(P, kind, label, n, start, idx, 2.1 * D, N0, D, 1.0, 1.0, list_radius=4.6 * D)
+    np.testing.assert_allclose(acc3, acc1, rtol=1e-12, atol=1e-14)
+
+
+def test_small_clusters_get_a_bounded_force():
+    """A few particles see a fraction below the flat calibration shift; |kappa| stays <= 2 / d."""
+    sigma, rho = 0.0728, 998.2
+    for P in (np.array([[0.0, 0.0], [D, 0.0]]), np.array([[0.0, 0.0], [D, 0.0], [0.5 * D, 0.8 * D]]),
+              lattice_block(3, 2)):
+        kind = np.zeros(len(P), np.int8)
+        label = np.ones(len(P), np.int8)  # treat all as surface, as the solver may for a small blob
+        start, idx = build_neighbours(P, 2.1 * D)
+        n = np.zeros(len(P))
+        acc, kap = surface_tension_accel(P, kind, label, n, start, idx, 2.1 * D, N0, D, sigma, rho,
+                                         return_kappa=True)
+        assert np.all(np.isfinite(acc))
+        assert np.abs(kap).max() <= 2.0 / D * (1 + 1e-12)
+        assert np.hypot(acc[:, 0], acc[:, 1]).max() <= 2.0 * sigma / (rho * D * D) * (1 + 1e-12)
+        # the cluster is pulled together: every force points toward the centroid
+        c = P.mean(0)
+        assert np.all(((c - P) * acc).sum(1) >= 0)

@@ -46,7 +46,11 @@ Model
 3. Inward unit normal from the gradient of the number density,
    ``m_i = sum_j w(r_ij, re) r_ij / |sum_j w(r_ij, re) r_ij|`` (standard weight,
    radius ``re``), which points into the water.
-4. Acceleration on SURFACE particles only (``label == 1``):
+4. ``|kappa| <= 2 / d``: a surface more curved than the particle's own
+   (radius ``d / 2``) is not resolved. The bound matters for clusters of a few
+   particles, whose fraction ``F`` falls to 0 or below (the calibration shift
+   exceeds ``f``), where the law would give an unbounded curvature.
+5. Acceleration on SURFACE particles only (``label == 1``):
    ``a_i = sigma kappa_i delta m_i / rho`` with ``delta = 1/d``: the force per
    unit length of surface, ``rho a d^2 / d = sigma kappa``, is the Laplace
    pressure jump acting on a layer one particle thick.
@@ -162,6 +166,7 @@ def _surface_tension_kernel(pos, kind, label, n, n0, start, idx, re, cstart, cid
             cnt += area_weight(np.sqrt(dx * dx + dy * dy), r_st, l0)
         F = cnt / c0 - f_flat + 0.5
         kap = curvature_from_fraction(F, r_st, model)
+        kap = min(max(kap, -2.0 / l0), 2.0 / l0)
         kappa[i] = kap
         out[i, 0] = coef * kap * gx / g
         out[i, 1] = coef * kap * gy / g
@@ -178,7 +183,7 @@ def count_reference(r_st_over_d: float) -> tuple[float, float]:
 
 
 def surface_tension_accel(pos, kind, label, n, start, idx, re, n0, d, sigma, rho, *,
-                          r_st=None, curvature="lens", return_kappa=False):
+                          r_st=None, curvature="lens", list_radius=None, return_kappa=False):
     """Acceleration ``sigma kappa delta m / rho`` on the surface particles (module docstring).
 
     Parameters
@@ -193,9 +198,11 @@ def surface_tension_accel(pos, kind, label, n, start, idx, re, n0, d, sigma, rho
     re : radius of the density gradient that gives the normal (m).
     d : particle diameter ``l0`` (m); ``delta = 1/d``.
     sigma : surface tension coefficient (N/m).  rho : density (kg/m^3).
-    r_st : radius of the counting circle (m); default ``4 d``. The pairs
-        within it are found here (a cell list over the surface rows only),
-        whatever radius the given list was built for.
+    r_st : radius of the counting circle (m); default ``4 d``. The counting
+        needs the pairs within ``r_st + d/2``: taken from ``(start, idx)``
+        when ``list_radius`` says the list reaches that far, else found here
+        (a cell list over the surface rows only).
+    list_radius : the radius (m) the given list was built for, if known.
     curvature : ``"lens"`` (exact for a circular surface, default) or
         ``"nomura"`` (sector form of Nomura et al. 2001).
     return_kappa : also return the curvature of each particle (1/m, 0 off
@@ -222,7 +229,10 @@ def surface_tension_accel(pos, kind, label, n, start, idx, re, n0, d, sigma, rho
     surf = label == SURFACE
     if N and surf.any() and sigma > 0:
         c0, f_flat = count_reference(round(float(r_st) / d, 9))
-        cstart, cidx = build_neighbours(pos, float(r_st) + 0.5 * d, surf)
+        if list_radius is not None and list_radius >= r_st + 0.5 * d:
+            cstart, cidx = np.asarray(start, np.int64), np.asarray(idx, np.int64)
+        else:
+            cstart, cidx = build_neighbours(pos, float(r_st) + 0.5 * d, surf)
         _surface_tension_kernel(pos, kind, label, n, n0, np.asarray(start, np.int64), np.asarray(idx, np.int64),
                                 float(re), cstart, cidx, float(r_st), float(d), float(c0), float(f_flat),
                                 float(sigma) / (float(rho) * d), CURVATURE[curvature], out, kappa)
