@@ -1,0 +1,146 @@
+"""Breakup point, jet surface velocity, angle and x_fws from snapshots.
+
+Tiers and tolerances
+--------------------
+* Synthetic snapshots with known events (a straight jet at 35 deg below the
+  horizontal, surface particles at 2.5 m/s, bulk at 2.0 m/s; every frame
+  adds one close pair of newly isolated particles on each side of the jet at
+  a known distance ``s_k`` along it, plus a lone isolated particle, a pair
+  3 d apart and the older isolated particles, none of which is an event):
+  the event count is exact, the breakup point equals the mean of the known
+  pair midpoints to 1e-9 m, ``U_s`` = 2.5 m/s and ``theta`` = 35 deg to
+  1e-9, and ``x_fws`` equals the mean ``s_k`` within 0.1 d (the centreline
+  is rebuilt from strips of width d).
+* The same frames without the isolation bookkeeping (``iso_t0`` NaN): events
+  are found from the label changes, at the frame times and positions.
+* ``breakup.json`` has exactly the keys the mist model reads.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from sim import io
+from sim.breakup import KEYS, breakup_events, compute_breakup, write_breakup
+from sim.config import to_toml
+from sim.errors import UserError
+from sim.state import BULK, FLUID, ISOLATED, SURFACE, WALL, ParticleState
+
+D = 0.01
+THETA = 35.0
+Y0 = 0.5
+U_SURF, U_BULK = 2.5, 2.0
+E = np.array([np.cos(np.radians(THETA)), -np.sin(np.radians(THETA))])  # along the jet
+NRM = np.array([np.sin(np.radians(THETA)), np.cos(np.radians(THETA))])  # normal, into the air above
+
+
+def _jet_point(s, o=0.0):
+    return np.array([0.0, Y0]) + s * E + o * NRM
+
+
+def _event_s(k):
+    return 0.30 + 0.02 * ((k % 3) - 1)
+
+
+def _make_run(tmp_path, bookkeeping=True, n_frames=21, dt_out=0.05):
+    s_grid = np.arange(0.0, 0.6, D)
+    offs = np.array([-1.5, -0.5, 0.5, 1.5]) * D
+    S, O = np.meshgrid(s_grid, offs, indexing="ij")
+    jet = np.array([0.0, Y0]) + S.reshape(-1, 1) * E + O.reshape(-1, 1) * NRM
+    jet_lab = np.where(np.abs(O.ravel()) > D, SURFACE, BULK)
+    jet_vel = np.where((jet_lab == SURFACE)[:, None], U_SURF * E, U_BULK * E)
+    wall = np.array([[0.0, Y0 - 2 * D], [D, Y0 - 2 * D]])  # a crest stub for the apex fallback
+    iso = []  # (id, t0, place) of every isolated particle so far
+    next_id = len(jet) + len(wall)
+    expected = []
+    frames = []
+    for k in range(n_frames):
+        t = k * dt_out
+        new = []
+        if k >= 1:
+            tk = t - 0.01
+            for side in (+2.0, -2.0):  # an event on each surface: a pair 1 d apart
+                c = _jet_point(_event_s(k), side * D)
+                for dx in (-0.5, 0.5):
+                    new.append((next_id, tk, c + dx * D * E))
+                    next_id += 1
+                expected.append((tk, *c))
+            new.append((next_id, tk, np.array([0.5, 0.0])))  # alone: no event
+            next_id += 1
+            for dx in (-1.5, 1.5):  # a pair 3 d apart: no event
+                new.append((next_id, tk, np.array([0.45, 0.1]) + dx * D * np.array([1.0, 0.0])))
+                next_id += 1
+        iso.extend(new)
+        ids = np.array([i for i, _, _ in iso], np.int64)
+        t0s = np.array([t0 for _, t0, _ in iso])
+        places = np.array([p for _, _, p in iso]).reshape(-1, 2)
+        # older isolated particles have drifted (0.1 m/s downward per second of age)
+        pos_iso = places + np.column_stack([np.zeros(len(iso)), -0.1 * (t - t0s)])
+        N_iso = len(iso)
+        pos = np.vstack([jet, pos_iso, wall])
+        vel = np.vstack([jet_vel, np.zeros((N_iso, 2)), np.zeros((2, 2))])
+        kind = np.concatenate([np.full(len(jet) + N_iso, FLUID), [WALL, WALL]]).astype(np.int8)
+        label = np.concatenate([jet_lab, np.full(N_iso, ISOLATED), [-1, -1]]).astype(np.int8)
+        pid = np.concatenate([np.arange(len(jet)), ids, [len(jet), len(jet) + 1]]).astype(np.int64)
+        st = ParticleState(pos=pos, vel=vel, kind=kind, label=label, id=pid, d=D, t=t)
+        if bookkeeping:
+            st.iso_t0[len(jet):len(jet) + N_iso] = t0s
+            st.iso_pos[len(jet):len(jet) + N_iso] = places
+            st.iso_age[len(jet):len(jet) + N_iso] = t - t0s
+        else:
+            # without bookkeeping a particle is seen where it is in the frame it first appears
+            pass
+        io.write_snapshot(tmp_path / io.frame_name(k), st)
+        frames.append(st)
+    return np.array(expected)
+
+
+def test_synthetic_breakup_point(tmp_path):
+    expected = _make_run(tmp_path)
+    (tmp_path / "run.toml").write_text(to_toml({"info_apex_x": 0.0, "info_apex_y": Y0}))
+    ev = breakup_events(tmp_path)
+    assert len(ev) == len(expected) == 40
+    np.testing.assert_allclose(ev[:, 1:3], expected[:, 1:], atol=1e-12)
+    assert np.all(ev[:, 3] == 2)
+    r = compute_breakup(tmp_path, t_window=(0.5, 1.0))
+    sel = (expected[:, 0] >= 0.5) & (expected[:, 0] <= 1.0)
+    assert r["n_events"] == sel.sum() == 20
+    assert r["x"] == pytest.approx(expected[sel, 1].mean(), abs=1e-9)
+    assert r["y"] == pytest.approx(expected[sel, 2].mean(), abs=1e-9)
+    assert r["U_s"] == pytest.approx(U_SURF, abs=1e-9)
+    assert r["theta"] == pytest.approx(THETA, abs=1e-9)
+    s_mean = np.mean([_event_s(k) for k in range(1, 21) if 0.5 <= k * 0.05 - 0.01 <= 1.0])
+    assert abs(r["x_fws"] - s_mean) < 0.1 * D, (r["x_fws"], s_mean)
+    # the upper edge gives the same length on a straight jet
+    r_front = compute_breakup(tmp_path, t_window=(0.5, 1.0), along="front")
+    assert abs(r_front["x_fws"] - s_mean) < 0.1 * D + 1.5 * D * np.tan(np.radians(THETA))
+    # default window: the second half of the run, [0.5, 1.0]
+    assert compute_breakup(tmp_path)["t_window"] == [0.5, 1.0]
+
+
+def test_events_without_bookkeeping(tmp_path):
+    _make_run(tmp_path, bookkeeping=False)
+    ev = breakup_events(tmp_path)
+    # every frame after the first: two events at the frame time, at the frame positions
+    assert len(ev) == 40
+    t = np.round(ev[:, 0] / 0.05).astype(int)
+    assert np.all(np.bincount(t)[1:] == 2)
+    r = compute_breakup(tmp_path, t_window=(0.5, 1.0), apex=(0.0, Y0))
+    assert r["n_events"] == 22  # frames 10 to 20, times on the window's closed ends
+    assert r["theta"] == pytest.approx(THETA, abs=1e-9)
+
+
+def test_breakup_json_and_errors(tmp_path):
+    _make_run(tmp_path)
+    path = write_breakup(tmp_path, (0.5, 1.0), apex=(0.0, Y0))
+    data = json.loads(path.read_text())
+    assert tuple(data) == KEYS
+    assert data["n_events"] == 20 and data["t_window"] == [0.5, 1.0]
+    # the apex fallback: the highest wall particle near x = 0, plus d/2
+    r = compute_breakup(tmp_path, (0.5, 1.0))
+    assert abs(r["x_fws"] - data["x_fws"]) < 0.5 * D
+    with pytest.raises(UserError, match="No isolation events"):
+        compute_breakup(tmp_path, (2.0, 3.0), apex=(0.0, Y0))
