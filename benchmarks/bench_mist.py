@@ -85,6 +85,7 @@ def main(argv=None) -> int:
     print(f"droplet kernel, {numba.get_num_threads()} threads: "
           + ", ".join(f"{m} {r / 1e6:.1f}e6" for m, r in rates.items()) + " mist-particle steps/s")
     print(f"age {args.age} s, N = {n} droplets per cloud, reference dt = {dt_ref:g} s")
+    t_start = time.perf_counter()
     for mode in MODELS:
         base = MistConfig(n_mist=n, turbulence=mode, t_end=args.age, seed=1)
         for side in SIDES:
@@ -94,8 +95,8 @@ def main(argv=None) -> int:
             print(f"\n{mode:5s} {side:5s}  reference: std_x {rx:.5g} m, std_y {ry:.5g} m "
                   f"({rwall:.1f} s); noise floor of the relative errors: x {100 * fx:.2f}%, "
                   f"y {100 * fy:.2f}%")
-            print(f"  {'dt (s)':>9s} {'wall (s)':>9s} {'err std_x':>10s} {'err std_y':>10s} "
-                  f"{'order x':>8s} {'order y':>8s}")
+            print(f"  {'dt (s)':>9s} {'wall (s)':>9s} {'std_x (m)':>10s} {'std_y (m)':>10s} "
+                  f"{'err std_x':>10s} {'err std_y':>10s} {'order x':>8s} {'order y':>8s}")
             prev = None
             for dt in dts:
                 sx, sy, _, _, wall, _ = cloud_std(base, side, args.age, dt)
@@ -105,8 +106,10 @@ def main(argv=None) -> int:
                     r = math.log(prev[0] / dt)
                     ox = f"{math.log(max(prev[1], 1e-300) / max(ex, 1e-300)) / r:8.2f}"
                     oy = f"{math.log(max(prev[2], 1e-300) / max(ey, 1e-300)) / r:8.2f}"
-                print(f"  {dt:9.2e} {wall:9.2f} {100 * ex:9.2f}% {100 * ey:9.2f}% {ox:>8s} {oy:>8s}")
+                print(f"  {dt:9.2e} {wall:9.2f} {sx:10.4g} {sy:10.4g} {100 * ex:9.2f}% {100 * ey:9.2f}% "
+                      f"{ox:>8s} {oy:>8s}")
                 prev = (dt, ex, ey)
+    print(f"\ntotal {time.perf_counter() - t_start:.0f} s")
     return 0
 
 

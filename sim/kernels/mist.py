@@ -445,11 +445,15 @@ def advance_droplets(pos, vel, xi, useen, state, spare, hits, n_steps, dt, mode,
         st = state[i]
         sp = spare[i]
         nh = hits[i]
+        TL_prev = -1.0
+        a = b = p = A = B = 0.0
         for n in range(n_steps):
             if mode == TURB_OU:
                 s = intensity_scale(py, u_star, delta)
                 TL = lagrangian_time(py, u_star, delta, nu_a, kappa, lam, c_TL)
-                a, b, p, A, B = ou_coefficients(dt / TL)
+                if TL != TL_prev:     # T_L is constant at the floor and in the outer layer
+                    a, b, p, A, B = ou_coefficients(dt / TL)
+                    TL_prev = TL
                 st, x0, j0 = _ou_step(x0, a, b, p, A, B, st)
                 st, x1, j1 = _ou_step(x1, a, b, p, A, B, st)
                 st, x2, j2 = _ou_step(x2, a, b, p, A, B, st)

@@ -38,9 +38,11 @@ The air velocity seen by a droplet is ``U(y) - U_s + sigma_i(y) xi_i`` with
 the intensities (10)-(12) and a standardised fluctuation ``xi``:
 
 ``paper``  a fresh standard normal every step, eq. (13) (simple Monte Carlo).
-           Its correlation time is the step itself, so the spreading depends
-           on ``dt``: drag-driven spreading vanishes as ``dt -> 0`` while the
-           ``du/dt`` (added mass and pressure) term grows as ``dt^(-1/2)``.
+           Its correlation time is the step itself (white noise of variance
+           ``sigma^2`` per step), so the turbulent spreading scales as
+           ``dt^(1/2)`` and vanishes as ``dt -> 0``: the cloud tends to that of
+           ``none`` (the ``du/dt`` term stays bounded, since it integrates to
+           ``beta`` times the change of the air velocity seen).
 ``ou``     (default) an Ornstein-Uhlenbeck process per component, updated
            exactly, ``xi <- a xi + sqrt(1 - a^2) eta``, ``a = exp(-dt/T_L)``,
            with the Lagrangian time ``T_L(y) = c_TL l(y) / u*`` (mixing
@@ -140,16 +142,22 @@ def release(cfg: MistConfig, bl: BoundaryLayer, side: str, n: int | None = None,
                       spare=np.full(n, np.nan), hits=np.zeros(n, dtype=np.int64))
 
 
+def n_steps_for(span: float, dt: float) -> int:
+    """Number of equal steps of at most ``dt`` that cover ``span`` (0 for ``span <= 0``)."""
+    if span <= 0.0:
+        return 0
+    return max(1, int(math.ceil(span / dt * (1.0 - 1e-12))))
+
+
 def advance(cfg: MistConfig, bl: BoundaryLayer, side: str, cs: CloudState, t_to: float,
             dt: float | None = None) -> int:
     """Advance ``cs`` to time ``t_to`` in equal steps of at most ``dt``; return the step count."""
     from ..kernels import mist as K
 
     span = t_to - cs.t
-    if span <= 0.0:
+    n_steps = n_steps_for(span, cfg.dt if dt is None else dt)
+    if n_steps == 0:
         return 0
-    dt = cfg.dt if dt is None else dt
-    n_steps = max(1, int(math.ceil(span / dt * (1.0 - 1e-12))))
     h = span / n_steps
     gx, gy = gravity(cfg, side)
     K.advance_droplets(cs.pos, cs.vel, cs.xi, cs.useen, cs.rng, cs.spare, cs.hits, n_steps, h,
@@ -198,8 +206,7 @@ def run_mist(cfg: MistConfig, progress: bool = False) -> MistClouds:
     bar = None
     if progress:
         from tqdm import tqdm
-        n_steps = 2 * sum(max(1, int(math.ceil((b - a) / cfg.dt * (1 - 1e-12))))
-                          for a, b in zip(ages[:-1], ages[1:]) if b > a)
+        n_steps = 2 * sum(n_steps_for(b - a, cfg.dt) for a, b in zip(ages[:-1], ages[1:]))
         bar = tqdm(total=n_steps, unit="step", desc="mist", leave=False)
     t0 = time.perf_counter()
     out = {}
