@@ -135,24 +135,28 @@ def state_from_snapshot(data: dict[str, Any]) -> ParticleState:
 
 
 def write_vtu(path: str | Path, state: ParticleState) -> None:
-    """Write the particles as a VTU of vertex cells (z = 0) with all fields."""
-    import meshio
+    """Write the particles as a VTU of vertex cells (z = 0) with all fields.
+
+    The simulated time is stored as the field data array ``TimeValue``.
+    """
+    import pyvista as pv
 
     N = state.N
     pts = np.zeros((N, 3))
     pts[:, :2] = state.pos
     vel3 = np.zeros((N, 3))
     vel3[:, :2] = state.vel
-    point_data = {
-        "id": state.id.astype(np.int64), "velocity": vel3, "p": state.p, "n": state.n,
-        "kind": state.kind.astype(np.int32), "label": state.label.astype(np.int32),
-        "iso_age": state.iso_age,
-    }
-    cells = [("vertex", np.arange(N, dtype=np.int64).reshape(-1, 1))]
-    mesh = meshio.Mesh(pts, cells, point_data=point_data,
-                       field_data={"TimeValue": np.array([state.t])})
+    grid = pv.UnstructuredGrid({pv.CellType.VERTEX: np.arange(N, dtype=np.int64).reshape(-1, 1)}, pts)
+    grid.point_data["id"] = state.id.astype(np.int64)
+    grid.point_data["velocity"] = vel3
+    grid.point_data["p"] = state.p
+    grid.point_data["n"] = state.n
+    grid.point_data["kind"] = state.kind.astype(np.int32)
+    grid.point_data["label"] = state.label.astype(np.int32)
+    grid.point_data["iso_age"] = state.iso_age
+    grid.field_data["TimeValue"] = np.array([state.t])
     with atomic_path(path, suffix=".vtu") as tmp:
-        meshio.write(str(tmp), mesh, file_format="vtu", binary=True)
+        grid.save(str(tmp), binary=True)
 
 
 def write_pvd(path: str | Path, entries: list[tuple[float, str]]) -> None:

@@ -70,6 +70,7 @@ def test_run_writer_files(tmp_path):
     assert m.n_points == s.N
     np.testing.assert_allclose(m.points[:, :2], s.pos)
     np.testing.assert_array_equal(m.point_data["kind"], s.kind)
+    assert m.field_data["TimeValue"][0] == pytest.approx(0.2)
     import tomllib
     assert tomllib.loads((tmp_path / "run.toml").read_text())["d"] == 0.01
 
