@@ -12,7 +12,8 @@ noise; the script prints that noise floor (the standard error of the
 difference of two independent std estimates, from the sample kurtosis:
 ``sqrt(2 (m4/s^4 - 1) / (4 N))``). Errors near the floor are not resolved.
 
-Takes about 4 minutes on 2 cores with the defaults; ``--quick`` about 15 s.
+Takes about 3 minutes on 2 idle cores with the defaults (8 minutes on a loaded
+machine); ``--quick`` about 10 s.
 Usage: ``python benchmarks/bench_mist.py [--quick] [--n N] [--age AGE]``.
 """
 

@@ -294,12 +294,8 @@ def fluctuation_series(mode, y, xi, state, n_steps, dt, u_star, delta, nu_a, kap
                 st, sp, x0, x1, x2 = _normal3(st, sp)
             else:
                 x0 = x1 = x2 = j0 = j1 = j2 = 0.0
-            out[n, i, 0] = C_U * s * x0
-            out[n, i, 1] = C_V * s * x1
-            out[n, i, 2] = C_W * s * x2
-            outj[n, i, 0] = C_U * s * j0
-            outj[n, i, 1] = C_V * s * j1
-            outj[n, i, 2] = C_W * s * j2
+            out[n, i, 0], out[n, i, 1], out[n, i, 2] = _seen(0.0, s, x0, x1, x2)
+            outj[n, i, 0], outj[n, i, 1], outj[n, i, 2] = _seen(0.0, s, j0, j1, j2)
         xi[i, 0], xi[i, 1], xi[i, 2] = x0, x1, x2
         state[i] = st
     return out, outj
@@ -335,30 +331,41 @@ def _exp_factors(z):
 
 
 @njit(**JIT)
-def _air_seen(y, x0, x1, x2, U_s, u_star, delta, nu_a, kappa, C_s, yp_c):
-    """Air velocity seen at height y in the jet-surface frame: mean + fluctuation."""
-    s = intensity_scale(y, u_star, delta)
-    u0 = air_speed(y, U_s, u_star, delta, nu_a, kappa, C_s, yp_c) - U_s + C_U * s * x0
-    return u0, C_V * s * x1, C_W * s * x2
+def _air_mean(y, U_s, u_star, delta, nu_a, kappa, C_s, yp_c):
+    """Mean air velocity along x in the jet-surface frame, ``U(y) - U_s``, and ``u* exp(-y/delta)``."""
+    return (air_speed(y, U_s, u_star, delta, nu_a, kappa, C_s, yp_c) - U_s,
+            intensity_scale(y, u_star, delta))
+
+
+@njit(**JIT)
+def _seen(um, s, x0, x1, x2):
+    """Air velocity seen: mean ``um`` along x plus the intensities (10)-(12) times ``xi``."""
+    return um + C_U * s * x0, C_V * s * x1, C_W * s * x2
 
 
 @njit(**JIT_PARALLEL)
 def init_air_seen(pos, xi, useen, U_s, u_star, delta, nu_a, kappa, C_s, yp_c):
     """Fill ``useen`` (N, 3) from positions and standardised fluctuations."""
     for i in prange(pos.shape[0]):
-        a, b, c = _air_seen(pos[i, 1], xi[i, 0], xi[i, 1], xi[i, 2],
-                            U_s, u_star, delta, nu_a, kappa, C_s, yp_c)
+        um, s = _air_mean(pos[i, 1], U_s, u_star, delta, nu_a, kappa, C_s, yp_c)
+        a, b, c = _seen(um, s, xi[i, 0], xi[i, 1], xi[i, 2])
         useen[i, 0] = a
         useen[i, 1] = b
         useen[i, 2] = c
 
 
 @njit(**JIT)
+def _drift_f(p, v, c, ag, tau, e, f1, f2):
+    """:func:`_drift` with the factors ``_exp_factors(k tau)`` given."""
+    w = c - v
+    return p + c * tau - w * tau * f1 + ag * tau * tau * f2, c - w * e + ag * tau * f1
+
+
+@njit(**JIT)
 def _drift(p, v, c, ag, k, tau):
     """Exact position and velocity after ``tau`` for ``dv/dt = k (c - v) + ag`` (one component)."""
     e, f1, f2 = _exp_factors(k * tau)
-    w = c - v
-    return p + c * tau - w * tau * f1 + ag * tau * tau * f2, c - w * e + ag * tau * f1
+    return _drift_f(p, v, c, ag, tau, e, f1, f2)
 
 
 @njit(**JIT)
@@ -447,9 +454,10 @@ def advance_droplets(pos, vel, xi, useen, state, spare, hits, n_steps, dt, mode,
         nh = hits[i]
         TL_prev = -1.0
         a = b = p = A = B = 0.0
+        # mean air velocity (jet frame) and intensity scale at the current height
+        um, s = _air_mean(py, U_s, u_star, delta, nu_a, kappa, C_s, yp_c)
         for n in range(n_steps):
             if mode == TURB_OU:
-                s = intensity_scale(py, u_star, delta)
                 TL = lagrangian_time(py, u_star, delta, nu_a, kappa, lam, c_TL)
                 if TL != TL_prev:     # T_L is constant at the floor and in the outer layer
                     a, b, p, A, B = ou_coefficients(dt / TL)
@@ -457,9 +465,7 @@ def advance_droplets(pos, vel, xi, useen, state, spare, hits, n_steps, dt, mode,
                 st, x0, j0 = _ou_step(x0, a, b, p, A, B, st)
                 st, x1, j1 = _ou_step(x1, a, b, p, A, B, st)
                 st, x2, j2 = _ou_step(x2, a, b, p, A, B, st)
-                cx = air_speed(py, U_s, u_star, delta, nu_a, kappa, C_s, yp_c) - U_s + C_U * s * j0
-                cy = C_V * s * j1
-                cz = C_W * s * j2
+                cx, cy, cz = _seen(um, s, j0, j1, j2)
             else:
                 cx, cy, cz = ux, uy, uz
             wx = cx - vx
@@ -470,19 +476,21 @@ def advance_droplets(pos, vel, xi, useen, state, spare, hits, n_steps, dt, mode,
             # stopped there, reflected, and drifts on for the rest of the step
             rem = dt
             for _hop in range(16):
-                qy, wvy = _drift(py, vy, cy, ag_y, k, rem)
+                e, f1, f2 = _exp_factors(k * rem)
+                qy, wvy = _drift_f(py, vy, cy, ag_y, rem, e, f1, f2)
                 if qy >= 0.0 or _hop == 15:
-                    px, vx = _drift(px, vx, cx, ag_x, k, rem)
-                    pz, vz = _drift(pz, vz, cz, 0.0, k, rem)
+                    px, vx = _drift_f(px, vx, cx, ag_x, rem, e, f1, f2)
+                    pz, vz = _drift_f(pz, vz, cz, 0.0, rem, e, f1, f2)
                     py, vy = qy, wvy
                     if py < 0.0:      # more than 15 hops in one step: mirror
                         py = -py
                         vy = -vy
                     break
                 tau = _wall_time(py, vy, cy, ag_y, k, rem)
-                px, vx = _drift(px, vx, cx, ag_x, k, tau)
-                pz, vz = _drift(pz, vz, cz, 0.0, k, tau)
-                _q, vy = _drift(py, vy, cy, ag_y, k, tau)
+                e, f1, f2 = _exp_factors(k * tau)
+                px, vx = _drift_f(px, vx, cx, ag_x, tau, e, f1, f2)
+                pz, vz = _drift_f(pz, vz, cz, 0.0, tau, e, f1, f2)
+                _q, vy = _drift_f(py, vy, cy, ag_y, tau, e, f1, f2)
                 py = 0.0
                 vy = -vy
                 cy = -cy
@@ -494,7 +502,8 @@ def advance_droplets(pos, vel, xi, useen, state, spare, hits, n_steps, dt, mode,
                     break
             if mode == TURB_PAPER:
                 st, sp, x0, x1, x2 = _normal3(st, sp)
-            nx, ny, nz = _air_seen(py, x0, x1, x2, U_s, u_star, delta, nu_a, kappa, C_s, yp_c)
+            um, s = _air_mean(py, U_s, u_star, delta, nu_a, kappa, C_s, yp_c)
+            nx, ny, nz = _seen(um, s, x0, x1, x2)
             vx += beta * (nx - ux)
             vy += beta * (ny - uy)
             vz += beta * (nz - uz)
