@@ -51,8 +51,9 @@ def cloud_std(cfg, side: str, age: float, dt: float):
     return s[0], s[1], kurt[0], kurt[1], wall, steps * p.shape[0]
 
 
-def steps_per_second(n: int = 20_000, steps_t: float = 0.05) -> dict[str, float]:
-    """Mist-particle steps per second of the droplet kernel (after compilation)."""
+def steps_per_second(n: int = 20_000, steps_t: float = 0.05) -> dict[str, tuple[float, float]]:
+    """Mist-particle steps per wall second and per CPU second of the droplet kernel
+    (front side, after compilation); the CPU figure is robust to a loaded machine."""
     from sim.mist import model
     from sim.mist.config import MistConfig
 
@@ -62,9 +63,9 @@ def steps_per_second(n: int = 20_000, steps_t: float = 0.05) -> dict[str, float]
         bl = model.layer_of(cfg)
         cs = model.release(cfg, bl, "front")
         model.advance(cfg, bl, "front", cs, 1e-3)          # compile / warm up
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         k = model.advance(cfg, bl, "front", cs, 1e-3 + steps_t)
-        out[mode] = k * n / (time.perf_counter() - t0)
+        out[mode] = (k * n / (time.perf_counter() - t0), k * n / (time.process_time() - c0))
     return out
 
 
@@ -83,8 +84,9 @@ def main(argv=None) -> int:
     dt_ref = QUICK["dt_ref"] if args.quick else DT_REF
     n = args.n or (QUICK["n"] if args.quick else N)
     rates = steps_per_second(n=min(n, 20_000), steps_t=0.01 if args.quick else 0.05)
-    print(f"droplet kernel, {numba.get_num_threads()} threads: "
-          + ", ".join(f"{m} {r / 1e6:.1f}e6" for m, r in rates.items()) + " mist-particle steps/s")
+    print(f"droplet kernel, {numba.get_num_threads()} threads, mist-particle steps per wall second "
+          f"(per CPU second): " + ", ".join(f"{m} {r[0] / 1e6:.1f}e6 ({r[1] / 1e6:.1f}e6)"
+                                            for m, r in rates.items()))
     print(f"age {args.age} s, N = {n} droplets per cloud, reference dt = {dt_ref:g} s")
     t_start = time.perf_counter()
     for mode in MODELS:
