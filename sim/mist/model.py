@@ -59,16 +59,23 @@ Droplet motion and the integrator
 Eq. (14) with (15): ``(rho + C_M rho_a) du_p/dt = (3/4)(rho_a/d_m) C_D
 |u - u_p| (u - u_p) + rho_a (1 + C_M) du/dt + (rho - rho_a) g``. The drag is a
 rate ``k = 18 mu_a (1 + 0.15 Re^0.687) / (d_m^2 (rho + C_M rho_a))`` (Stokes at
-Re -> 0, no division by Re). Each step freezes ``k`` and the air velocity
-seen at their start-of-step values and integrates the resulting linear
-equation exactly (exponential integrator): unconditionally stable and exact at
-the terminal-velocity fixed point, so a 1 micrometre droplet (relaxation time
-3 microseconds) is correct with ``dt = 1 ms``. The ``du/dt`` term is the
-material derivative of the air velocity seen along the droplet's path,
-integrated over the step as ``beta (u(t + dt) - u(t))``,
-``beta = rho_a (1 + C_M)/(rho + C_M rho_a)``. Droplets crossing ``y = 0``
-reflect specularly (no absorption by the water film). The scheme is first
-order in ``dt`` (frozen air velocity and drag rate over a step).
+Re -> 0, no division by Re). Each step holds ``k`` and the air velocity fixed
+and integrates the resulting linear equation exactly (exponential
+integrator): unconditionally stable and exact at the terminal-velocity fixed
+point, so a 1 micrometre droplet (relaxation time 3 microseconds) is correct
+with ``dt = 1 ms``. The air velocity of a step is the mean air flow at the
+start of the step plus, for ``ou``, the intensities times the exact mean of
+the OU process over the step, sampled jointly with its end value (so steps
+longer than ``T_L`` do not hold one fluctuation for a whole step); for
+``paper`` the fresh draw. The ``du/dt`` term is the material derivative of
+the air velocity seen along the droplet's path, integrated over the step as
+``beta (u(t + dt) - u(t))``, ``beta = rho_a (1 + C_M)/(rho + C_M rho_a)``.
+Droplets reflect specularly at ``y = 0`` (no absorption by the water film):
+the time of contact within the step is found on the exact drift, the normal
+velocity is mirrored there and the droplet drifts on for the rest of the step,
+so a bounce neither gains nor loses energy through the step. The scheme is
+first order in ``dt`` (air velocity and drag rate held over a step); see
+``benchmarks/bench_mist.py``.
 
 The step is at most ``dt`` and is shortened so that the steps land exactly on
 every output age.
