@@ -11,9 +11,10 @@ Definitions (SPEC.md section 1, after Gotoh et al. 2003):
 * An isolation EVENT: two or more newly isolated particles of the same
   interval within ``2.1 d`` of each other (a connected group of such pairs);
   its place and time are the means over the group.
-* The BREAKUP POINT ``(x, y)``: the mean place of the events whose time lies
-  in the averaging window ``[t0, t1]`` (default: the second half of the run,
-  after the start-up surge).
+* The BREAKUP POINT ``(x, y)``: the mean place of the events downstream of
+  the crest apex (``x > x_apex``; splashes on the tank's surface are not part
+  of the jet) whose time lies in the averaging window ``[t0, t1]`` (default:
+  the second half of the run, after the start-up surge).
 * ``U_s``: the mean speed of the SURFACE particles within ``radius`` (default
   ``5 d``, enlarged up to 4 times if no surface particle is that close) of the
   breakup point, over the frames in the window.
@@ -190,10 +191,10 @@ def breakup_from_frames(frames: list[dict], apex: tuple[float, float], t_window=
     if not t1 > t0:
         raise UserError(f"The averaging window [{t0}, {t1}] is empty; give t1 > t0.")
     ev = events_from_frames(frames)
-    inwin = ev[(ev[:, 0] >= t0) & (ev[:, 0] <= t1)]
+    inwin = ev[(ev[:, 0] >= t0) & (ev[:, 0] <= t1) & (ev[:, 1] > apex[0])]
     if len(inwin) == 0:
-        raise UserError(f"No isolation events between t = {t0:.4g} and {t1:.4g} s (of {len(ev)} in the run); "
-                        f"run the case longer or widen the averaging window.")
+        raise UserError(f"No isolation events downstream of the crest between t = {t0:.4g} and {t1:.4g} s "
+                        f"(of {len(ev)} in the run); run the case longer or widen the averaging window.")
     xb, yb = inwin[:, 1].mean(), inwin[:, 2].mean()
     win = [f for f in frames if t0 <= f["t"] <= t1]
     if not win:

@@ -6,7 +6,8 @@ Tiers and tolerances
   horizontal, surface particles at 2.5 m/s, bulk at 2.0 m/s; every frame
   adds one close pair of newly isolated particles on each side of the jet at
   a known distance ``s_k`` along it, plus a lone isolated particle, a pair
-  3 d apart and the older isolated particles, none of which is an event):
+  3 d apart and the older isolated particles, none of which is an event, and
+  a splash pair upstream of the apex, an event but not of the jet):
   the event count is exact, the breakup point equals the mean of the known
   pair midpoints to 1e-9 m, ``U_s`` = 2.5 m/s and ``theta`` = 35 deg to
   1e-9, and ``x_fws`` equals the mean ``s_k`` within 0.1 d (the centreline
@@ -73,6 +74,9 @@ def _make_run(tmp_path, bookkeeping=True, n_frames=21, dt_out=0.05):
             for dx in (-1.5, 1.5):  # a pair 3 d apart: no event
                 new.append((next_id, tk, np.array([0.45, 0.1]) + dx * D * np.array([1.0, 0.0])))
                 next_id += 1
+            for dx in (-0.5, 0.5):  # a splash upstream of the apex: an event, not of the jet
+                new.append((next_id, tk, np.array([-0.3, 0.6]) + dx * D * np.array([1.0, 0.0])))
+                next_id += 1
         iso.extend(new)
         ids = np.array([i for i, _, _ in iso], np.int64)
         t0s = np.array([t0 for _, t0, _ in iso])
@@ -102,8 +106,9 @@ def test_synthetic_breakup_point(tmp_path):
     expected = _make_run(tmp_path)
     (tmp_path / "run.toml").write_text(to_toml({"info_apex_x": 0.0, "info_apex_y": Y0}))
     ev = breakup_events(tmp_path)
-    assert len(ev) == len(expected) == 40
-    np.testing.assert_allclose(ev[:, 1:3], expected[:, 1:], atol=1e-12)
+    jet = ev[:, 1] > 0
+    assert len(ev) == 60 and jet.sum() == len(expected) == 40
+    np.testing.assert_allclose(ev[jet, 1:3], expected[:, 1:], atol=1e-12)
     assert np.all(ev[:, 3] == 2)
     r = compute_breakup(tmp_path, t_window=(0.5, 1.0))
     sel = (expected[:, 0] >= 0.5) & (expected[:, 0] <= 1.0)
@@ -124,6 +129,7 @@ def test_synthetic_breakup_point(tmp_path):
 def test_events_without_bookkeeping(tmp_path):
     _make_run(tmp_path, bookkeeping=False)
     ev = breakup_events(tmp_path)
+    ev = ev[ev[:, 1] > 0]
     # every frame after the first: two events at the frame time, at the frame positions
     assert len(ev) == 40
     t = np.round(ev[:, 0] / 0.05).astype(int)
