@@ -325,7 +325,7 @@ def _exp_factors(z):
     if z < 1e-2:
         f1 = 1.0 - z * (0.5 - z * (1.0 / 6.0 - z * (1.0 / 24.0 - z * (1.0 / 120.0 - z / 720.0))))
         f2 = 0.5 - z * (1.0 / 6.0 - z * (1.0 / 24.0 - z * (1.0 / 120.0 - z * (1.0 / 720.0 - z / 5040.0))))
-        return math.exp(-z), f1, f2
+        return 1.0 - z * f1, f1, f2
     em = math.expm1(-z)
     return 1.0 + em, -em / z, (z + em) / (z * z)
 
