@@ -43,10 +43,12 @@ class RunSummary:
     n_particles: int
     removed: int
     log: list = field(default_factory=list)
+    notes: str = ""
 
     def __str__(self) -> str:
-        return (f"wrote {self.frames} frames to {self.out} (t = {self.t:.4g} s, {self.steps} steps, "
+        text = (f"wrote {self.frames} frames to {self.out} (t = {self.t:.4g} s, {self.steps} steps, "
                 f"{self.n_particles} particles, {self.removed} removed) in {self.wall_s:.1f} s")
+        return text + (f"\n{self.notes}" if self.notes else "")
 
 
 def resolve_case_config(mod, config_file=None, sets=None, base: dict | None = None):
@@ -107,6 +109,10 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
     max_steps : stop after this many steps (for quick checks).
     callback : called with the state after each step (tests, custom output).
     vtu : also write VTU frames and series.pvd.
+
+    A case module may define ``finalize(out, cfg, summary) -> str``, called
+    once when the run reaches ``t_end`` (the falling-water case writes its
+    ``breakup.json`` there); its text is added to the summary.
 
     Raises
     ------
@@ -213,8 +219,12 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - wall0
-    return RunSummary(out=out, frames=writer.index, steps=state.step, t=state.t, wall_s=wall,
-                      n_particles=state.N, removed=state.removed, log=io.read_log(out))
+    summary = RunSummary(out=out, frames=writer.index, steps=state.step, t=state.t, wall_s=wall,
+                         n_particles=state.N, removed=state.removed, log=io.read_log(out))
+    finalize = getattr(mod, "finalize", None)
+    if finalize is not None and state.t >= t_end - 1e-12 * max(1.0, t_end):
+        summary.notes = finalize(out, cfg, summary) or ""
+    return summary
 
 
 def run_case_cli(args) -> int:
