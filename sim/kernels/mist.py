@@ -432,8 +432,8 @@ def advance_droplets(pos, vel, xi, useen, state, spare, hits, n_steps, dt, mode,
     seen, mirrored: perfect reflection, Wilson and Flesch 1993) and drifts on
     for the rest of the step. Mirroring only the end-of-step position instead
     would let gravity act below the wall and pump energy into every bounce
-    (an error of order ``g dt`` in the bounce speed). Then the air velocity seen is sampled
-    at the new position and the ``du/dt`` term is integrated as
+    (an error of order ``g dt`` in the bounce speed). Then the air velocity
+    seen is sampled at the new position and the ``du/dt`` term is integrated as
     ``beta * (u_new - u_old)``, the change of the air velocity seen by the
     droplet over the step (its material derivative along the path,
     integrated over the step).
