@@ -124,6 +124,7 @@ class Config(SolverConfig):
     q_strip: float = param(2.0, "d", "width of the strip over the apex that estimates q_crest",
                            min=0.0, min_exclusive=True)
     piston_margin: float = param(1.5, "H_d", "closest approach of the piston to the apex at t_end", min=0.0)
+    breakup_t0: float = param(0.0, "s", "start of the averaging window of breakup.json (0: t_end / 2)", min=0.0)
     # solver defaults that suit this scene (the quick preset)
     d: float = param(0.01, "m", "particle diameter (lattice spacing l0)", min=0.0, min_exclusive=True)
     t_end: float = param(3.0, "s", "end time of the run", min=0.0, min_exclusive=True)
@@ -149,6 +150,9 @@ class Config(SolverConfig):
             raise UserError(f"The piston would rise {travel:.3g} m by t_end = {self.t_end} s, more than the "
                             f"{max(room, 0):.3g} m the tank allows; raise tank_depth or tank_length, "
                             f"or shorten t_end.")
+        if self.breakup_t0 >= self.t_end:
+            raise UserError(f"breakup_t0 = {self.breakup_t0} s must come before t_end = {self.t_end} s; "
+                            f"lower it (0 takes the second half of the run).")
         if self.x_out <= self.crest_end * hd + 4 * self.d:
             raise UserError(f"x_out = {self.x_out} m must lie beyond the crest's edge; raise it.")
 
@@ -475,3 +479,38 @@ def build(cfg: Config) -> CaseSetup:
     }
     return CaseSetup(state=state, domain=domain, diagnostics=make_diagnostics(geo, d, cfg.q_strip),
                      info=info)
+
+
+def averaging_window(cfg: Config) -> tuple[float, float]:
+    """The averaging window ``[t0, t_end]`` of the breakup point and the crest discharge."""
+    t0 = cfg.breakup_t0 if cfg.breakup_t0 > 0 else 0.5 * cfg.t_end
+    return float(t0), float(cfg.t_end)
+
+
+def finalize(out, cfg: Config, summary) -> str:
+    """At the end of a run: write ``breakup.json`` and report the discharge over the crest.
+
+    Called by the time loop (:func:`sim.simulation.run`) when the run reaches
+    ``t_end``; returns lines for the run summary. A run with no isolation
+    event in the window writes no ``breakup.json`` and says so.
+    """
+    from ..breakup import write_breakup
+
+    window = averaging_window(cfg)
+    lines = []
+    try:
+        qd = crest_discharge(out, window)["q"]
+        lines.append(f"discharge over the crest in [{window[0]:.3g}, {window[1]:.3g}] s: {qd:.4f} m^2/s "
+                     f"(q = {cfg.q:g}, {qd / cfg.q - 1:+.1%})")
+    except UserError as exc:
+        lines.append(f"no discharge estimate: {exc}")
+    try:
+        path = write_breakup(out, window)
+        import json
+        r = json.loads(Path(path).read_text())
+        lines.append(f"breakup point ({r['x']:.3f}, {r['y']:.3f}) m from {r['n_events']} events: "
+                     f"U_s = {r['U_s']:.3f} m/s, theta = {r['theta']:.1f} deg, x_fws = {r['x_fws']:.3f} m "
+                     f"-> {path}")
+    except UserError as exc:
+        lines.append(f"no breakup.json: {exc}")
+    return "\n".join(lines)
