@@ -35,7 +35,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="continue the run in --out from its last checkpoint")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    p = sub.add_parser("params", help="list the parameters of a case")
+    p = sub.add_parser("params", help="list the parameters of a case (or of 'mist')")
     p.add_argument("case")
 
     m = sub.add_parser("mist", help="run the sub-particle-scale mist model")

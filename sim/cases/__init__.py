@@ -31,7 +31,11 @@ def get_case(name: str):
 
 
 def params_text(name: str) -> str:
+    """The ``python -m sim params NAME`` listing; ``mist`` lists the mist model's."""
     from ..config import format_params
 
+    if name == "mist":
+        from ..mist.config import MistConfig
+        return format_params(MistConfig, title="Parameters of the mist model (name, default, unit, meaning):")
     mod = get_case(name)
     return format_params(mod.Config, title=f"Parameters of case '{name}' (name, default, unit, meaning):")
