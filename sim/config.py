@@ -121,7 +121,8 @@ def _coerce(cls, name: str, raw: Any) -> Any:
         raise UserError(f"Parameter '{name}' must be {what}, not '{raw}'.") from None
 
 
-def build_config(cls, overrides: Mapping[str, Any] | None = None, *, context: str = ""):
+def build_config(cls, overrides: Mapping[str, Any] | None = None, *, context: str = "",
+                 listing: str = "python -m sim params CASE"):
     """Create ``cls`` from raw overrides, rejecting unknown names.
 
     Parameters
@@ -130,6 +131,7 @@ def build_config(cls, overrides: Mapping[str, Any] | None = None, *, context: st
     overrides : name -> raw value (string or TOML value).
     context : words naming what is configured, for error messages
         (e.g. ``"case 'dam_break'"``).
+    listing : the command that lists the valid names, for error messages.
     """
     overrides = dict(overrides or {})
     known = set(cls.names())
@@ -137,7 +139,7 @@ def build_config(cls, overrides: Mapping[str, Any] | None = None, *, context: st
         if name not in known:
             hint = f" for {context}" if context else ""
             raise UserError(f"Unknown parameter '{name}'{hint}; "
-                            f"list the parameters with `python -m sim params`.")
+                            f"list the parameters with `{listing}`.")
     values = {k: _coerce(cls, k, v) for k, v in overrides.items()}
     return cls(**values)
 

@@ -68,7 +68,8 @@ def resolve_case_config(mod, config_file=None, sets=None, base: dict | None = No
         if preset not in presets:
             raise UserError(f"Unknown preset '{preset}'; choose one of {', '.join(presets)}.")
         raw = {**presets[preset], **raw}
-    return build_config(mod.Config, raw, context=f"case '{mod.__name__.rsplit('.', 1)[-1]}'")
+    name = mod.__name__.rsplit(".", 1)[-1]
+    return build_config(mod.Config, raw, context=f"case '{name}'", listing=f"python -m sim params {name}")
 
 
 def _first_bad_field(state: ParticleState) -> str | None:
