@@ -81,6 +81,13 @@ class Quality:
         over-estimate the extinction of a peaked density (one interval of 10
         samples gives 14 % too much optical depth through a Gaussian blob).
     max_trace_level : reflection/refraction depth before a ray stops.
+    water_shadows : whether the water casts (filtered) shadows; shadow rays
+        through thousands of beads and a large slab mesh cost about as much as
+        the camera rays.
+    mist_lighting : whether the lights scatter in the mist and the mist casts
+        shadows (a shadow ray per light and media sample: ten times the cost of
+        the mist alone); without it the mist emits its lit colour,
+        ``MIST_AMBIENT + MIST_DIRECT * lights``, as the raster one does.
     """
 
     antialias: bool
@@ -89,15 +96,25 @@ class Quality:
     media_intervals: int
     media_samples: int
     max_trace_level: int
+    water_shadows: bool = True
+    mist_lighting: bool = True
+
+    def declares(self) -> dict[str, int | float]:
+        """The values ``scene.pov`` reads (``Declare=`` lines of ``scene.ini``)."""
+        return {"Max_Trace": self.max_trace_level, "Mist_Intervals": self.media_intervals,
+                "Mist_Samples": self.media_samples, "Water_Shadows": int(self.water_shadows),
+                "Mist_Lighting": int(self.mist_lighting)}
 
 
 # Chosen from benchmarks/bench_povray_quality.py (error against a reference
 # render versus wall time): see that script's table.
 QUALITY = {
     "draft": Quality(antialias=False, aa_threshold=0.3, aa_depth=2, media_intervals=4,
-                     media_samples=5, max_trace_level=8),
+                     media_samples=5, max_trace_level=5, water_shadows=False,
+                     mist_lighting=False),
     "final": Quality(antialias=True, aa_threshold=0.1, aa_depth=3, media_intervals=8,
-                     media_samples=10, max_trace_level=12),
+                     media_samples=10, max_trace_level=10, water_shadows=True,
+                     mist_lighting=True),
 }
 
 
@@ -172,7 +189,8 @@ def _lights(scene: Scene) -> str:
             raise UserError(f"Unknown light kind '{lt.kind}'; use 'point' or 'directional'.")
         col = np.asarray(lt.color) * lt.intensity
         extra = f" parallel point_at {_v(cam.focal_point)}" if lt.kind == "directional" else ""
-        out.append(f"light_source {{ {_v(lt.position)} color rgb {_v(col)}{extra} }}")
+        out.append(f"light_source {{ {_v(lt.position)} color rgb {_v(col)}{extra}\n"
+                   f"  #if (!Mist_Lighting) media_interaction off #end }}")
     return "\n".join(out) + "\n"
 
 
@@ -236,7 +254,10 @@ def _mesh(layer: MeshLayer, mat_name: str) -> str:
     parts.append(f"  face_indices {{ {len(faces)},\n    {_ivectors(faces)}\n  }}\n")
     if layer.material.ior > 1.0:
         parts.append("  inside_vector <0, 0, 1>\n")
-    parts.append(f"  material {{ {mat_name} }}\n}}\n")
+    parts.append(f"  material {{ {mat_name} }}\n")
+    if layer.material.ior > 1.0:
+        parts.append("  #if (!Water_Shadows) no_shadow #end\n")
+    parts.append("}\n")
     return "".join(parts)
 
 
@@ -248,7 +269,8 @@ def _spheres(layer: SphereLayer, mat_name: str) -> str:
     if len(centers) == 1:
         body = f"  sphere {{ {_v(centers[0])}, {r} }}"
     return (f"// layer {layer.name}: {len(centers)} spheres\n"
-            f"{wrap} {{\n{body}\n  material {{ {mat_name} }}\n}}\n")
+            f"{wrap} {{\n{body}\n  material {{ {mat_name} }}\n"
+            f"  #if (!Water_Shadows) no_shadow #end\n}}\n")
 
 
 def write_df3(path: str | Path, density: np.ndarray) -> float:
@@ -283,8 +305,29 @@ def read_df3(path: str | Path) -> np.ndarray:
     return vox.astype(np.float64) / 65535.0
 
 
+def _water_extent(scene: Scene) -> tuple[np.ndarray, np.ndarray] | None:
+    """Bounding box of the drawn refracting meshes and spheres, or None."""
+    pts = [np.asarray(m.points, dtype=np.float64) for m in scene.meshes
+           if C.enabled(scene, m.name) and m.material.ior > 1.0 and len(m.points)]
+    for sp in scene.spheres:
+        c = np.asarray(sp.centers, dtype=np.float64).reshape(-1, 3)
+        if C.enabled(scene, sp.name) and sp.material.ior > 1.0 and len(c):
+            pts += [c - sp.radius, c + sp.radius]
+    if not pts:
+        return None
+    allp = np.concatenate(pts)
+    return allp.min(axis=0), allp.max(axis=0)
+
+
 def _media(scene: Scene, layer: VolumeLayer, df3_name: str, rmax: float) -> str:
     """A scattering medium over the grid, the DF3's unit cube scaled onto it.
+
+    The container box must not cut through the water: a ray inside the water
+    that crosses a face of the box (whose interior has ``ior 1``) would be
+    refracted and totally reflected there, and the water goes black. The box
+    therefore spans the grid and all the refracting objects, with a margin;
+    outside its unit cube the DF3 pattern is zero, so the medium stays where
+    the grid is.
 
     With ``interpolate 1`` (trilinear) POV-Ray 3.7 places voxel ``j`` of ``m`` at
     ``j / m`` of the unit cube and interpolates the last voxel towards the first
@@ -297,36 +340,43 @@ def _media(scene: Scene, layer: VolumeLayer, df3_name: str, rmax: float) -> str:
     n = np.asarray(layer.shape, dtype=np.float64)
     lo = o - s
     size = (n + 2.0) * s
+    box_lo, box_hi = lo.copy(), lo + size
+    water = _water_extent(scene)
+    if water is not None:
+        box_lo, box_hi = np.minimum(box_lo, water[0]), np.maximum(box_hi, water[1])
+    margin = 0.01 * float(np.linalg.norm(box_hi - box_lo)) + 1e-6
+    box_lo, box_hi = box_lo - margin, box_hi + margin
     mat = layer.material
     sigma_t = float(layer.extinction) * rmax                       # 1/m at the densest cell
     scat = np.clip(np.asarray(mat.scattering, dtype=np.float64), 0.0, 1.0)
     emis = _srgb_to_linear(np.asarray(mat.color) * C.MIST_AMBIENT) * sigma_t
+    emis_lit = _srgb_to_linear(C.mist_color(scene, mat.color)) * sigma_t
     absorb = sigma_t * (1.0 - scat)
     # POV-Ray's isotropic phase function returns about the light's own radiance
     # from a thick medium; only the MIST_DIRECT share is scattered towards the
     # eye, the rest of the scattering extinction is kept by 'extinction'
     frac = C.MIST_DIRECT
     return (f"// layer {layer.name}: {layer.shape} cells, peak extinction {_f(sigma_t)} 1/m\n"
-            f"box {{ {_v(lo)}, {_v(lo + size)}\n  hollow\n  pigment {{ rgbt 1 }}\n"
+            f"box {{ {_v(box_lo)}, {_v(box_hi)}\n  hollow\n  pigment {{ rgbt 1 }}\n"
             f"  interior {{ media {{\n"
             f"    method 3 intervals Mist_Intervals samples Mist_Samples\n"
             f"    scattering {{ 1, rgb {_v(frac * sigma_t * scat)} extinction {_f(1.0 / frac)} }}\n"
             f"    absorption rgb {_v(absorb)}\n"
-            f"    emission rgb {_v(emis)}\n"
+            f"    #if (Mist_Lighting) emission rgb {_v(emis)}\n"
+            f"    #else emission rgb {_v(emis_lit)} #end\n"
             f"    density {{ density_file df3 \"{df3_name}\" interpolate 1\n"
             f"      scale {_v(size)} translate {_v(lo)} }}\n"
-            f"  }} }}\n}}\n")
+            f"  }} }}\n  #if (!Mist_Lighting) no_shadow #end\n}}\n")
 
 
 def scene_text(scene: Scene, width: int, height: int, df3: dict[str, float] | None = None) -> str:
     """The ``scene.pov`` text; ``df3`` maps each drawn volume's DF3 file name to its
     density maximum (written beside it by :func:`write_scene`)."""
-    q = QUALITY["final"]
+    defaults = "".join(f"#ifndef ({k}) #declare {k} = {v}; #end\n"
+                       for k, v in QUALITY["final"].declares().items())
     head = ("// Written by mistviz.backends.povray; render with: povray scene.ini\n"
-            "#version 3.7;\n"
-            f"#ifndef (Max_Trace) #declare Max_Trace = {q.max_trace_level}; #end\n"
-            f"#ifndef (Mist_Intervals) #declare Mist_Intervals = {q.media_intervals}; #end\n"
-            f"#ifndef (Mist_Samples) #declare Mist_Samples = {q.media_samples}; #end\n"
+            "// The quality settings come from scene.ini (Declare=...); these are the defaults.\n"
+            "#version 3.7;\n" + defaults +
             "global_settings { assumed_gamma 1.0 max_trace_level Max_Trace adc_bailout 1/255\n"
             "  ambient_light rgb 1 }\n\n")
     parts = [head, _camera(scene, width, height), _lights(scene), "\n", _background(scene)]
@@ -346,8 +396,8 @@ def scene_text(scene: Scene, width: int, height: int, df3: dict[str, float] | No
     return "".join(parts)
 
 
-def ini_text(width: int, height: int, quality: str) -> str:
-    q = QUALITY[C.check_quality(quality)]
+def ini_text(width: int, height: int, q: Quality) -> str:
+    """The ``scene.ini`` text: image, antialiasing and the scene's quality declares."""
     lines = ["; Written by mistviz.backends.povray: povray scene.ini",
              "Input_File_Name=scene.pov", "Output_File_Name=image.png", "Output_File_Type=N",
              "Output_Alpha=off", "Bits_Per_Color=8", "File_Gamma=sRGB",
@@ -355,10 +405,8 @@ def ini_text(width: int, height: int, quality: str) -> str:
              "Verbose=on", "Jitter=off",
              f"Antialias={'on' if q.antialias else 'off'}",
              f"Antialias_Threshold={q.aa_threshold}", f"Antialias_Depth={q.aa_depth}",
-             "Sampling_Method=1",
-             f"Declare=Max_Trace={q.max_trace_level}",
-             f"Declare=Mist_Intervals={q.media_intervals}",
-             f"Declare=Mist_Samples={q.media_samples}"]
+             "Sampling_Method=1"]
+    lines += [f"Declare={k}={v}" for k, v in q.declares().items()]
     return "\n".join(lines) + "\n"
 
 
@@ -386,31 +434,11 @@ def write_scene(scene: Scene, folder: str | Path, *, width: int = 640, height: i
     for stale in folder.glob("mist*.df3"):
         if stale.name not in df3:
             stale.unlink()
-    ini = ini_text(width, height, quality)
-    if settings is not None:
-        ini = _override(ini, settings)
+    ini = ini_text(width, height, settings if settings is not None else QUALITY[quality])
     for name, text in (("scene.pov", scene_text(scene, width, height, df3)), ("scene.ini", ini)):
         write_text_atomic(folder / name, text)
         C.publish_mode(folder / name)
     return folder / "scene.ini"
-
-
-def _override(ini: str, q: Quality) -> str:
-    new = {"Antialias": "on" if q.antialias else "off", "Antialias_Threshold": str(q.aa_threshold),
-           "Antialias_Depth": str(q.aa_depth)}
-    decl = {"Max_Trace": q.max_trace_level, "Mist_Intervals": q.media_intervals,
-            "Mist_Samples": q.media_samples}
-    out = []
-    for line in ini.splitlines():
-        key = line.split("=", 1)[0]
-        if key in new:
-            line = f"{key}={new[key]}"
-        elif key == "Declare":
-            name = line.split("=", 2)[1]
-            if name in decl:
-                line = f"Declare={name}={decl[name]}"
-        out.append(line)
-    return "\n".join(out) + "\n"
 
 
 _PROGRESS = re.compile(rb"Rendered (\d+) of (\d+) pixels")

@@ -1,0 +1,247 @@
+"""Command line of the picture side: ``python -m mistviz COMMAND ...``.
+
+Commands
+--------
+``render RUN_DIR --out IMAGE.png [--frame N|last] [--backend raster|povray]
+[--width W --height H] [--layers outline slab beads mist] [--mist MIST.npz]
+[--quality draft|final] [--timeout S]``
+    one still of one frame of a run folder (``mistviz.build.scene_for_run``);
+    the POV-Ray backend also leaves its scene folder ``IMAGE_pov/`` beside it.
+``animate RUN_DIR --out MOVIE.mp4 [--backend raster|povray] [--every K] [--fps F] ...``
+    every frame (or every K-th) of a run folder as an H.264 movie.
+``show RUN_DIR [--frame N|last] [--layers ...] [--mist MIST.npz]``
+    an interactive raster window (needs a display).
+
+``--layers`` with no names draws the background only. Errors a user can cause
+(missing run folder, frame out of range, unknown backend or layer, unwritable
+output, missing POV-Ray) end with one sentence on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from pathlib import Path
+
+from sim.errors import DivergenceError, UserError
+
+from .scene import LAYERS
+
+BACKEND_NAMES = ("raster", "povray")
+QUALITY_NAMES = ("draft", "final")
+
+
+class _Parser(argparse.ArgumentParser):
+    """Argument errors as one sentence and exit code 2 (no usage block)."""
+
+    def error(self, message: str):  # noqa: D401 - argparse hook
+        msg = message[0].upper() + message[1:] if message else "Bad arguments"
+        self.exit(2, f"error: {msg.rstrip('.')}; see '{self.prog} --help'.\n")
+
+
+def _size(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number of pixels") from None
+    if not 8 <= v <= 16384:
+        raise argparse.ArgumentTypeError(f"{v} pixels is out of range (8 to 16384)")
+    return v
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"{text} must be positive")
+    return v
+
+
+def _frame(text: str) -> str | int:
+    if text == "last":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"frame '{text}' is not a number or 'last'") from None
+
+
+def _scene_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run_dir", metavar="RUN_DIR", help="run folder (frame_NNNNN.npz files)")
+    p.add_argument("--layers", nargs="*", choices=LAYERS, default=["slab", "beads", "mist"],
+                   metavar="LAYER", help=f"layers to draw, from {', '.join(LAYERS)} "
+                   "(default: slab beads mist; none: background only)")
+    p.add_argument("--mist", type=Path, metavar="MIST.npz",
+                   help="mist cloud file (default: RUN_DIR/mist.npz when it exists)")
+
+
+def _image_args(p: argparse.ArgumentParser, width: int, height: int) -> None:
+    p.add_argument("--backend", choices=BACKEND_NAMES, default="raster")
+    p.add_argument("--width", type=_size, default=width)
+    p.add_argument("--height", type=_size, default=height)
+    p.add_argument("--quality", choices=QUALITY_NAMES, default="draft")
+    p.add_argument("--timeout", type=_positive, metavar="S",
+                   help="POV-Ray: give up after S seconds a frame")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="python -m mistviz", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    r = sub.add_parser("render", help="render one frame of a run folder")
+    _scene_args(r)
+    r.add_argument("--frame", type=_frame, default="last", help="frame number or 'last'")
+    r.add_argument("--out", type=Path, required=True, metavar="IMAGE.png")
+    _image_args(r, 1280, 720)
+
+    a = sub.add_parser("animate", help="render every frame of a run folder into a movie")
+    _scene_args(a)
+    a.add_argument("--out", type=Path, required=True, metavar="MOVIE.mp4")
+    a.add_argument("--every", type=int, default=1, metavar="K", help="use every K-th frame")
+    a.add_argument("--fps", type=_positive, default=25.0)
+    _image_args(a, 1280, 720)
+
+    s = sub.add_parser("show", help="interactive raster preview of one frame")
+    _scene_args(s)
+    s.add_argument("--frame", type=_frame, default="last")
+    return ap
+
+
+def _check_run_dir(run_dir: str) -> Path:
+    from sim.io import list_frames
+
+    path = Path(run_dir)
+    if not path.is_dir():
+        raise UserError(f"Run folder '{path}' does not exist; run the simulation first "
+                        f"(python -m sim run CASE --out {path}).")
+    if not list_frames(path):
+        raise UserError(f"Run folder '{path}' holds no frames; run the simulation first.")
+    return path
+
+
+def _scene_kw(args) -> dict:
+    kw = {"layers": tuple(args.layers)}
+    if args.mist is not None:
+        if not args.mist.is_file():
+            raise UserError(f"Mist file '{args.mist}' does not exist; write it with "
+                            f"'python -m sim mist --out DIR' or leave out --mist.")
+        kw["mist"] = args.mist
+    return kw
+
+
+def _options(args) -> dict:
+    if args.backend == "povray":
+        return {"timeout_s": args.timeout, "progress": not args.quiet}
+    return {}
+
+
+def cmd_render(args) -> int:
+    from .backends import get_backend, render
+    from .backends.common import check_output, check_quality
+    from .build import scene_for_run
+
+    t0 = time.perf_counter()
+    run_dir = _check_run_dir(args.run_dir)
+    out = check_output(args.out)
+    check_quality(args.quality)
+    mod = get_backend(args.backend)
+    if args.backend == "povray":
+        mod.povray_executable()  # fail before the scene is built
+    scene = scene_for_run(run_dir, frame=args.frame, **_scene_kw(args))
+    t1 = time.perf_counter()
+    render(scene, out, args.backend, width=args.width, height=args.height, quality=args.quality,
+           **_options(args))
+    t2 = time.perf_counter()
+    extra = f", scene folder {mod.scene_folder(out)}/" if args.backend == "povray" else ""
+    drawn = ", ".join(scene.layer_names()) or "background only"
+    print(f"wrote {out} ({args.width}x{args.height}, {args.backend} {args.quality}, t = "
+          f"{scene.t:.4g} s, layers: {drawn}{extra}) in {t2 - t0:.1f} s "
+          f"(scene {t1 - t0:.1f} s, render {t2 - t1:.1f} s)")
+    return 0
+
+
+def cmd_animate(args) -> int:
+    import numpy as np
+
+    from sim.io import atomic_path, list_frames
+
+    from .backends import get_backend
+    from .backends.common import check_output, check_quality, read_png
+    from .build import scene_for_run
+
+    t0 = time.perf_counter()
+    run_dir = _check_run_dir(args.run_dir)
+    out = check_output(args.out, suffixes=(".mp4",))
+    check_quality(args.quality)
+    if args.every < 1:
+        raise UserError(f"--every {args.every} must be at least 1.")
+    if args.width % 2 or args.height % 2:
+        raise UserError(f"A movie needs an even width and height, not {args.width}x{args.height}; "
+                        f"change --width/--height.")
+    mod = get_backend(args.backend)
+    if args.backend == "povray":
+        mod.povray_executable()
+    kw = _scene_kw(args)
+    frames = list(range(0, len(list_frames(run_dir)), args.every))
+    import imageio.v2 as imageio
+    from tqdm import tqdm
+
+    with atomic_path(out, suffix=".mp4") as tmp, warnings.catch_warnings():
+        warnings.simplefilter("once")
+        writer = imageio.get_writer(tmp, format="FFMPEG", fps=args.fps, codec="libx264",
+                                    pixelformat="yuv420p", macro_block_size=2,
+                                    ffmpeg_log_level="error")
+        try:
+            for i in tqdm(frames, desc="frames", unit="frame", disable=args.quiet):
+                scene = scene_for_run(run_dir, frame=i, **kw)
+                if args.backend == "raster":
+                    img = mod.render_array(scene, args.width, args.height, args.quality)
+                else:
+                    png = tmp.with_name(f".{out.stem}.frame.png")
+                    mod.render(scene, png, width=args.width, height=args.height,
+                               quality=args.quality, timeout_s=args.timeout, progress=False)
+                    img = read_png(png)
+                    png.unlink()
+                writer.append_data(np.ascontiguousarray(img))
+        finally:
+            writer.close()
+    print(f"wrote {out} ({len(frames)} frames, {args.width}x{args.height}, {args.fps:g} fps, "
+          f"{args.backend} {args.quality}) in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def cmd_show(args) -> int:
+    from .backends import raster
+    from .build import scene_for_run
+
+    run_dir = _check_run_dir(args.run_dir)
+    raster.show(scene_for_run(run_dir, frame=args.frame, **_scene_kw(args)))
+    return 0
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    warnings.showwarning = _one_line_warning
+    try:
+        return {"render": cmd_render, "animate": cmd_animate, "show": cmd_show}[args.command](args)
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except DivergenceError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print("interrupted; no half-written image or movie is left.", file=sys.stderr)
+        return 130
+    except RuntimeError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
