@@ -235,6 +235,13 @@ class SolverConfig(Config):
     ppe_tol: float = param(1e-6, "", "relative residual of the PPE solve", min=0.0, min_exclusive=True)
     ppe_maxiter: int = param(1000, "", "iteration cap of the PPE solve", min=1)
     preconditioner: str = param("jacobi", "", "PPE preconditioner", choices=("none", "jacobi", "ilu", "amg"))
+    beta_min: float = param(0.8, "", "surface whatever the asymmetry when n < beta_min n0", min=0.0, max=1.0)
+    weight: str = param("standard", "", "weight function", choices=("standard", "wendland"))
+    ppe_alpha: float = param(4.5e-10, "1/Pa", "compressibility in the PPE (Ikeda et al. 2001)", min=0.0)
+    wall_pressure: str = param("mirror", "", "wall pressure: hydrostatic ghost (mirror) or PPE unknowns (ppe)",
+                               choices=("mirror", "ppe"))
+    warm_start: bool = param(True, "", "start CG from the previous pressure")
+    clip_negative_pressure: bool = param(True, "", "set negative pressures to 0 after the solve")
     collision: bool = param(True, "", "collision model against clustering (Koshizuka)")
     restitution: float = param(0.2, "", "restitution coefficient of the collision model", min=0.0, max=1.0)
     collision_dist: float = param(0.5, "d", "collision distance, in d", min=0.0, max=1.0)

@@ -209,7 +209,7 @@ def density_rate(u, pos, start, idx, re, wk, rows):
 
 @njit(**JIT_PARALLEL)
 def min_pressure(p, pos, kind, start, idx, re, rows):
-    """``p^_i = min(p_i, min_j p_j)`` over fluid and wall neighbours within ``re``."""
+    """``p^_i = min(p_i, min_j p_j)`` over fluid and wall neighbours within ``re`` (dummies left out)."""
     N = pos.shape[0]
     out = p.copy()
     for i in prange(N):
@@ -232,14 +232,17 @@ def min_pressure(p, pos, kind, start, idx, re, rows):
 
 @njit(**JIT_PARALLEL)
 def pressure_gradient(p, phat, pos, kind, start, idx, re, wk, coef, rows, cmps):
-    """Pressure gradient (2) with the minimum-pressure shift, or CMPS.
+    """Pressure gradient (2) with the minimum-pressure shift, or the antisymmetric form.
 
     Parameters
     ----------
-    p : (N,) pressures.  phat : (N,) minimum pressures (:func:`min_pressure`).
-    coef : ``D / n0``.  cmps : False for the standard form
-        ``sum_j (p_j - p^_i) r_ij / r^2 w_ij``, True for Khayyer and Gotoh's
-        ``sum_j ((p_i + p_j) - (p^_i + p^_j)) r_ij / r^2 w_ij``.
+    p : (N,) pressures (walls included).  phat : (N,) minimum pressures
+        (:func:`min_pressure`).
+    coef : ``D / n0``.
+    cmps : False for the standard form ``sum_j (p_j - p^_i) r_ij / r^2 w_ij``
+        (Koshizuka and Oka 1996); True for the antisymmetric fluid-fluid pair
+        term ``(p_i + p_j)`` (module notes on CMPS); wall pairs keep the
+        standard term.
 
     Returns
     -------
@@ -250,8 +253,8 @@ def pressure_gradient(p, phat, pos, kind, start, idx, re, wk, coef, rows, cmps):
     for i in prange(N):
         if not rows[i]:
             continue
-        gx = 0.0
-        gy = 0.0
+        sx = 0.0
+        sy = 0.0
         xi = pos[i, 0]
         yi = pos[i, 1]
         for k in range(start[i], start[i + 1]):
@@ -262,16 +265,48 @@ def pressure_gradient(p, phat, pos, kind, start, idx, re, wk, coef, rows, cmps):
             dy = pos[j, 1] - yi
             r2 = dx * dx + dy * dy
             r = np.sqrt(r2)
-            if r <= re and r2 > 0.0:
-                if cmps:
-                    dp = (p[i] + p[j]) - (phat[i] + phat[j])
-                else:
-                    dp = p[j] - phat[i]
-                f = dp / r2 * weight(r, re, wk)
-                gx += f * dx
-                gy += f * dy
-        out[i, 0] = coef * gx
-        out[i, 1] = coef * gy
+            if r > re or r2 == 0.0:
+                continue
+            if cmps and kind[j] == 0:
+                dp = p[i] + p[j]
+            else:
+                dp = p[j] - phat[i]
+            f = dp / r2 * weight(r, re, wk)
+            sx += f * dx
+            sy += f * dy
+        out[i, 0] = coef * sx
+        out[i, 1] = coef * sy
+    return out
+
+
+@njit(**JIT_PARALLEL)
+def wall_pressure(p, pos, kind, start, idx, re, wk, rho, gx, gy, rows):
+    """Pressure of wall rows extrapolated from their fluid neighbours (``mirror`` walls).
+
+    ``p_w = sum_f w_wf (p_f + rho g . (r_w - r_f)) / sum_f w_wf`` (Adami, Hu
+    and Adams 2012); 0 for a wall with no fluid neighbour within ``re``.
+    """
+    N = pos.shape[0]
+    out = p.copy()
+    for i in prange(N):
+        if not rows[i]:
+            continue
+        s = 0.0
+        a = 0.0
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            if kind[j] != 0:
+                continue
+            dx = xi - pos[j, 0]
+            dy = yi - pos[j, 1]
+            r = np.sqrt(dx * dx + dy * dy)
+            if r <= re:
+                w = weight(r, re, wk)
+                s += w
+                a += w * (p[j] + rho * (gx * dx + gy * dy))
+        out[i] = a / s if s > 0.0 else 0.0
     return out
 
 

@@ -1,0 +1,266 @@
+"""The pressure Poisson equation (PPE) of MPS: source terms, assembly, solve.
+
+Equation, for every unknown particle ``i`` (fluid not on the free surface,
+and wall particles not exposed to air):
+
+    <lap p>_i - (rho alpha / dt^2) p_i = S_i,
+    <lap p>_i = 2 D / (lambda n0) sum_j (p_j - p_i) w_ij      (radius re_lap)
+
+with ``p_j = 0`` for Dirichlet neighbours (surface and isolated particles,
+exposed walls) and dummies left out. The compressibility term (Ikeda et al.
+2001, ``alpha`` in 1/Pa; physical water is 4.5e-10) makes every diagonal
+strictly dominant, so a closed region with no Dirichlet node (a sealed box,
+a wall block with no air face) still gives a symmetric positive definite
+system and CG cannot break down; at the physical value it changes the
+density of water under 1 m of head by 4.5e-6, far below the MPS error.
+
+Assembled (numba, two passes) as ``A x = b`` with ``A = -(lambda n0 / 2D)
+(lap - shift)`` so that ``A`` is symmetric positive definite:
+``A_ii = sum_j w_ij + c_i``, ``A_ij = -w_ij`` (``j`` unknown), ``b_i =
+-(lambda n0 / 2D) S_i``. With ``jacobi`` preconditioning the system is
+scaled symmetrically, ``(D^-1/2 A D^-1/2) (D^1/2 x) = D^-1/2 b``, which is
+Jacobi-preconditioned CG without a per-iteration callback.
+
+Sources ``S_i`` (chosen by name, :data:`SOURCES`):
+
+``standard``  ``rho / dt^2 (n0 - n*_i) / n0`` (Koshizuka and Oka 1996).
+``mixed``     ``rho / dt <div u*>_i + gamma rho / dt^2 (n0 - n*_i) / n0``
+              (Tanaka and Masunaga 2010).
+``higher_order``  ``-rho / (n0 dt) (Dn/Dt)_i + gamma rho / dt^2 (n0 - n*_i) / n0``:
+              the higher-order source of Khayyer and Gotoh (2009), ``Dn/Dt =
+              sum_j w'(r) r_ij . u*_ij / r``, plus the same density-deviation
+              term as ``mixed`` so the density does not drift (the error
+              compensating idea of Khayyer and Gotoh 2011, with the constant
+              weight ``gamma`` instead of their dynamic coefficient).
+
+References
+----------
+S. Koshizuka and Y. Oka, Nucl. Sci. Eng. 123 (1996) 421-434.
+H. Ikeda, S. Koshizuka, Y. Oka et al., Numerical analysis of jet injection
+behavior for fuel-coolant interaction using particle method, J. Nucl. Sci.
+Technol. 38 (2001) 174-182.
+M. Tanaka and T. Masunaga, Stabilization and smoothing of pressure in MPS
+method by quasi-compressibility, J. Comput. Phys. 229 (2010) 4279-4290.
+A. Khayyer and H. Gotoh, Coast. Eng. 56 (2009) 419-440; Appl. Ocean Res.
+33 (2011) 337-348.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numba import njit, prange
+
+from .conf import JIT_PARALLEL
+from .operators import density_rate, divergence
+from .weights import weight
+
+# --------------------------------------------------------------------------- sources
+
+
+def source_standard(*, n_star, n0, rho, dt, **_):
+    """``rho / dt^2 (n0 - n*) / n0`` (Koshizuka and Oka 1996)."""
+    return rho / dt**2 * (n0 - n_star) / n0
+
+
+def source_mixed(*, n_star, n0, rho, dt, gamma, vel, pos, start, idx, re, wk, rows, **_):
+    """``rho / dt div(u*) + gamma rho / dt^2 (n0 - n*) / n0`` (Tanaka and Masunaga 2010)."""
+    div = divergence(vel, pos, start, idx, re, wk, 2.0 / n0, rows)
+    return rho / dt * div + gamma * rho / dt**2 * (n0 - n_star) / n0
+
+
+def source_higher_order(*, n_star, n0, rho, dt, gamma, vel, pos, start, idx, re, wk, rows, **_):
+    """``-rho / (n0 dt) Dn/Dt + gamma rho / dt^2 (n0 - n*) / n0`` (Khayyer and Gotoh 2009, 2011)."""
+    dndt = density_rate(vel, pos, start, idx, re, wk, rows)
+    return -rho / (n0 * dt) * dndt + gamma * rho / dt**2 * (n0 - n_star) / n0
+
+
+SOURCES = {"standard": source_standard, "mixed": source_mixed, "higher_order": source_higher_order}
+
+# --------------------------------------------------------------------------- assembly
+
+
+@njit(**JIT_PARALLEL)
+def _row_counts(pos, kind, unk, urows, start, idx, re):
+    M = urows.shape[0]
+    cnt = np.empty(M, np.int64)
+    for m in prange(M):
+        i = urows[m]
+        c = 1
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            if unk[j] >= 0:
+                dx = pos[j, 0] - pos[i, 0]
+                dy = pos[j, 1] - pos[i, 1]
+                if dx * dx + dy * dy <= re * re:
+                    c += 1
+        cnt[m] = c
+    return cnt
+
+
+@njit(**JIT_PARALLEL)
+def _row_fill(pos, kind, unk, urows, start, idx, re, wk, shift, mirror, rho, gx, gy, pold,
+              indptr, indices, data, diag, ghost):
+    M = urows.shape[0]
+    for m in prange(M):
+        i = urows[m]
+        p = indptr[m] + 1
+        s = 0.0
+        gsum = 0.0
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            if kind[j] != 0 and mirror:
+                dx = pos[j, 0] - pos[i, 0]
+                dy = pos[j, 1] - pos[i, 1]
+                r = np.sqrt(dx * dx + dy * dy)
+                if r <= re:
+                    w = weight(r, re, wk)
+                    dpg = rho * (gx * dx + gy * dy)
+                    if pold[i] + dpg >= 0.0:
+                        gsum += w * dpg      # ghost p_i + rho g.r_ij: the p_i parts cancel
+                    else:
+                        s += w               # ghost above the free surface: p_j = 0
+                continue
+            if kind[j] == 2:
+                continue
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            r = np.sqrt(dx * dx + dy * dy)
+            if r <= re:
+                w = weight(r, re, wk)
+                s += w
+                if unk[j] >= 0:
+                    indices[p] = unk[j]
+                    data[p] = -w
+                    p += 1
+        indices[indptr[m]] = m
+        data[indptr[m]] = s + shift
+        diag[m] = s + shift
+        ghost[m] = gsum
+
+
+@njit(**JIT_PARALLEL)
+def _scale_sym(indptr, indices, data, dinv_sqrt):
+    M = indptr.shape[0] - 1
+    for m in prange(M):
+        for k in range(indptr[m], indptr[m + 1]):
+            data[k] *= dinv_sqrt[m] * dinv_sqrt[indices[k]]
+
+
+def assemble_ppe(pos, kind, unknown, start, idx, re, wk, shift, *, mirror=False, rho=0.0, g=(0.0, 0.0),
+                 p_old=None):
+    """The SPD matrix ``A`` of the PPE over the unknown particles.
+
+    Parameters
+    ----------
+    pos, kind : particle positions and kinds.
+    unknown : (N,) bool, the particles whose pressure is solved for
+        (never dummies; Dirichlet particles are not unknown).
+    start, idx : neighbour list holding at least the pairs within ``re``.
+    re : Laplacian radius (m).  wk : weight code.
+    shift : added to every diagonal (the compressibility term, scaled:
+        ``rho alpha / dt^2 * lambda n0 / (2 D)``, dimensionless).
+    mirror : walls and dummies are not unknowns but carry the ghost
+        pressure ``p_j = p_i + rho g . r_ij`` (a Neumann condition
+        ``dp/dn = rho g . n``); their terms ``w_ij rho g . r_ij`` go to the
+        right-hand side (``ghost``). Otherwise walls are ordinary unknowns
+        (or Dirichlet) and dummies are left out (Koshizuka and Oka 1996).
+    rho, g : density and gravity vector (m/s^2), used with ``mirror``.
+    p_old : (N,) the previous pressure, used with ``mirror`` to tell ghosts
+        above the free surface: where ``p_old_i + rho g . r_ij < 0`` the ghost
+        is the air pressure 0 (a Dirichlet neighbour) instead.
+
+    Returns
+    -------
+    A : ``scipy.sparse.csr_matrix`` (M, M), ``A_ii = sum_j w_ij + shift``
+        over the fluid (and, without ``mirror``, wall) neighbours,
+        ``A_ij = -w_ij`` for unknown ``j``.
+    urows : (M,) int64, the particle index of each row.
+    diag : (M,) the diagonal of ``A``.
+    ghost : (M,) ``sum_j w_ij rho g . r_ij`` over wall and dummy neighbours
+        (zero without ``mirror``), to add to the right-hand side.
+    """
+    urows = np.flatnonzero(unknown).astype(np.int64)
+    unk = np.full(len(pos), -1, np.int64)
+    unk[urows] = np.arange(len(urows))
+    cnt = _row_counts(pos, kind, unk, urows, start, idx, re)
+    indptr = np.zeros(len(urows) + 1, np.int64)
+    np.cumsum(cnt, out=indptr[1:])
+    indices = np.empty(indptr[-1], np.int64)
+    data = np.empty(indptr[-1])
+    diag = np.empty(len(urows))
+    ghost = np.empty(len(urows))
+    pold = np.zeros(len(pos)) if p_old is None else np.ascontiguousarray(p_old, dtype=np.float64)
+    _row_fill(pos, kind, unk, urows, start, idx, re, wk, float(shift), bool(mirror), float(rho),
+              float(g[0]), float(g[1]), pold, indptr, indices, data, diag, ghost)
+    A = sp.csr_matrix((data, indices, indptr), shape=(len(urows), len(urows)))
+    return A, urows, diag, ghost
+
+
+# --------------------------------------------------------------------------- solve
+
+
+@dataclass
+class SolveResult:
+    """Outcome of a PPE solve: solution, CG iterations, convergence flag, relative residual."""
+
+    x: np.ndarray
+    iters: int
+    converged: bool
+    residual: float
+
+
+def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str) -> SolveResult:
+    """Solve ``A x = b`` by preconditioned conjugate gradients (scipy), warm-started at ``x0``.
+
+    Parameters
+    ----------
+    A, diag : the SPD matrix and its diagonal (:func:`assemble_ppe`).
+    b : right-hand side.  x0 : initial guess (the previous pressure).
+    tol : relative residual ``|b - A x| / |b|`` to reach (``rtol`` of scipy).
+    maxiter : iteration cap.
+    preconditioner : ``none``, ``jacobi`` (symmetric diagonal scaling),
+        ``ilu`` (``scipy.sparse.linalg.spilu``, drop tolerance 1e-4) or
+        ``amg`` (pyamg smoothed aggregation, one V-cycle per application).
+
+    Returns
+    -------
+    :class:`SolveResult`; ``residual`` is the true relative residual of the
+    returned ``x`` (0 when ``b`` is zero).
+    """
+    M = A.shape[0]
+    if M == 0:
+        return SolveResult(np.zeros(0), 0, True, 0.0)
+    bnorm = float(np.linalg.norm(b))
+    if bnorm == 0.0:
+        return SolveResult(np.zeros(M), 0, True, 0.0)
+    iters = [0]
+
+    def count(_):
+        iters[0] += 1
+
+    if preconditioner == "jacobi":
+        s = 1.0 / np.sqrt(diag)
+        As = A.copy()
+        _scale_sym(As.indptr, As.indices, As.data, s)
+        y, info = spla.cg(As, b * s, x0=x0 / s, rtol=tol, atol=0.0, maxiter=maxiter, callback=count)
+        x = y * s
+    else:
+        Mop = None
+        if preconditioner == "ilu":
+            ilu = spla.spilu(A.tocsc(), drop_tol=1e-4, fill_factor=10)
+            Mop = spla.LinearOperator(A.shape, ilu.solve)
+        elif preconditioner == "amg":
+            import pyamg
+
+            ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500)
+            Mop = ml.aspreconditioner(cycle="V")
+        elif preconditioner != "none":
+            raise ValueError(f"unknown preconditioner '{preconditioner}'")
+        x, info = spla.cg(A, b, x0=x0, rtol=tol, atol=0.0, maxiter=maxiter, M=Mop, callback=count)
+    res = float(np.linalg.norm(b - A @ x)) / bnorm
+    converged = bool(info == 0) or res <= tol
+    return SolveResult(x, iters[0], converged, res)

@@ -1,0 +1,281 @@
+"""The semi-implicit MPS scheme: composes the kernels of :mod:`sim.kernels` into a step.
+
+One step (Koshizuka and Oka 1996), ``dt`` the step and ``D = 2``:
+
+1. neighbour list at ``r^n`` for ``re_lap d`` plus a skin (rebuilt when a
+   particle moves farther than half the skin during the step);
+2. explicit part: ``u* = u^n + dt (nu <lap u>^n + g [+ sigma kappa delta / rho])``,
+   ``r* = r^n + dt u*`` (fluid); walls and dummies move with their prescribed
+   ``vel``, which is never changed;
+3. collision model (optional, Koshizuka's, restitution ``restitution``);
+4. ``n*`` at ``r*``; Dirichlet particles (``p = 0``): fluid labelled surface
+   or isolated by the classifier rules at ``r*``, and walls exposed to air
+   by the same density/asymmetry test;
+5. PPE (:mod:`sim.kernels.ppe`) over fluid and walls, dummies excluded,
+   solved by CG warm-started from ``state.p``; negative pressures are set to 0;
+6. ``u^{n+1} = u* - dt/rho <grad p>``, ``r^{n+1} = r* - dt^2/rho <grad p>``;
+7. classification at ``r^{n+1}`` and the isolation bookkeeping, ``state.n``,
+   ``state.p``, ``state.label``, ``state.t += dt``, ``state.step += 1``.
+
+Negative pressures are clipped to 0 after the solve (Koshizuka and Oka
+1996): a negative pressure in MPS is almost always the free-surface deficit
+of ``n`` rather than tension, and with CMPS it would make the pair forces
+attractive (tensile instability). The scheme keeps no per-particle arrays
+between steps: everything lives in the state, so the time loop may remove
+particles between steps.
+
+References
+----------
+S. Koshizuka and Y. Oka, Nucl. Sci. Eng. 123 (1996) 421-434.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .classify import ClassifyParams, labels_from_density, update_isolation
+from .config import SolverConfig
+from .errors import DivergenceError, UserError
+from .kernels import operators as ops
+from .kernels.neighbours import build_neighbours, restrict_neighbours
+from .kernels.ppe import SOURCES, assemble_ppe, solve_ppe
+from .kernels.weights import reference_values, weight_code
+from .state import DUMMY, FLUID, ISOLATED, SURFACE, WALL, ParticleState
+
+__all__ = ["MPSScheme", "SolverConfig"]
+
+DIM = 2
+#: a CG solve that ends above this relative residual stops the run
+PPE_FAIL_RESIDUAL = 1e-2
+#: fraction of the explicit-viscosity stability limit ``lambda / (2 D nu)`` used by stable_dt
+VISCOUS_SAFETY = 0.5
+
+
+class MPSScheme:
+    """Standard semi-implicit MPS with the options of :class:`SolverConfig`.
+
+    Parameters
+    ----------
+    cfg : the solver parameters.
+    state : the initial state; its ``n`` and ``label`` are computed here (and
+        the isolation bookkeeping started) so that the first snapshot is
+        complete.
+
+    Attributes
+    ----------
+    n0, lam : reference number density and ``lambda`` (m^2) for ``re_n``.
+    n0_lap, lam_lap : the same for ``re_lap`` (the Laplacian).
+    """
+
+    def __init__(self, cfg: SolverConfig, state: ParticleState):
+        self.cfg = cfg
+        if abs(state.d - cfg.d) > 1e-12 * cfg.d:
+            raise UserError(f"The state's particle diameter {state.d} differs from the configured d = {cfg.d}; "
+                            f"build the case with the same d.")
+        self.wk = weight_code(cfg.weight)
+        self.n0, self.lam = reference_values(cfg.d, cfg.re_n, self.wk)
+        self.n0_lap, self.lam_lap = reference_values(cfg.d, cfg.re_lap, self.wk)
+        self.classify_params = ClassifyParams.from_config(cfg)
+        self._source = SOURCES[cfg.ppe_source]
+        self._re_max = max(cfg.re_n, cfg.re_lap) * cfg.d
+        if state.N:
+            self._classify_end(state, None)
+
+    # ------------------------------------------------------------------ time step
+    def stable_dt(self, state: ParticleState) -> float:
+        """The largest safe step: ``min(dt_max, courant d / max|u|, 0.5 lambda_lap / (2 D nu))``.
+
+        ``max|u|`` is over fluid particles; the viscous bound keeps the
+        explicit Laplacian (3) monotone (``dt nu 2D / lambda <= 1`` is its
+        diagonal-dominance limit; half of it is used).
+        """
+        cfg = self.cfg
+        dt = cfg.dt_max
+        fluid = state.kind == FLUID
+        if fluid.any():
+            v = state.vel[fluid]
+            vmax = float(np.sqrt((v * v).sum(axis=1).max()))
+            if vmax > 0 and np.isfinite(vmax):
+                dt = min(dt, cfg.courant * cfg.d / vmax)
+        if cfg.nu > 0:
+            dt = min(dt, VISCOUS_SAFETY * self.lam_lap / (2 * DIM * cfg.nu))
+        return float(dt)
+
+    # ------------------------------------------------------------------ the step
+    def step(self, state: ParticleState, dt: float) -> dict:
+        """Advance ``state`` in place by one step of at most ``dt``.
+
+        A ``dt`` above :meth:`stable_dt` is reduced to it; the step taken is
+        ``info["dt"]``.
+
+        Returns
+        -------
+        info : dict with ``dt`` (s), ``ppe_iters``, ``ppe_converged``,
+            ``ppe_residual``, ``ppe_unknowns``, ``collisions``,
+            ``rebuilds`` and the timings (s) ``neighbours``, ``explicit``,
+            ``assemble``, ``solve``, ``correct``, ``total``.
+
+        Raises
+        ------
+        DivergenceError : NaN or infinity in the state, before or after the
+            step, or a PPE solve that failed badly.
+        """
+        cfg = self.cfg
+        t_begin = time.perf_counter()
+        if not state.is_finite():
+            raise DivergenceError(state.step, state.t, "the particle state holds NaN or infinite values")
+        dt = float(min(dt, self.stable_dt(state)))
+        if not dt > 0:
+            raise DivergenceError(state.step, state.t, f"the time step {dt} is not positive")
+        info = {"dt": dt, "rebuilds": 0}
+        d, rho = cfg.d, cfg.rho
+        re_n, re_lap = cfg.re_n * d, cfg.re_lap * d
+        kind = state.kind
+        fluid = kind == FLUID
+        moving = ~fluid
+        active = kind != DUMMY
+        pos0, vel0 = state.pos, state.vel
+        N = state.N
+
+        # 1. neighbours with a skin
+        t = time.perf_counter()
+        vmax = float(np.sqrt((vel0 * vel0).sum(axis=1).max())) if N else 0.0
+        skin = max(0.25 * d, 3.0 * dt * (vmax + cfg.g * dt))
+        nb = build_neighbours(pos0, self._re_max + skin, active)
+        nb_pos = pos0
+        info["neighbours"] = time.perf_counter() - t
+
+        # 2. explicit: viscosity, gravity, surface tension
+        t = time.perf_counter()
+        acc = np.zeros((N, 2))
+        if cfg.nu > 0:
+            coef = 2.0 * DIM / (self.lam_lap * self.n0_lap)
+            acc += cfg.nu * ops.laplacian_vector(vel0, pos0, nb[0], nb[1], re_lap, self.wk, coef, fluid)
+        acc[fluid, 1] -= cfg.g
+        if cfg.sigma > 0:
+            acc += self._surface_tension(state, nb)
+        u_star = vel0.copy()
+        u_star[fluid] += dt * acc[fluid]
+        r_star = pos0 + dt * u_star
+        if cfg.collision:
+            r_star, u_star, hits = ops.collision(r_star, u_star, kind, nb[0], nb[1], cfg.collision_dist * d,
+                                                 cfg.restitution, dt, fluid)
+            info["collisions"] = int(hits)
+        else:
+            info["collisions"] = 0
+        info["explicit"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        if 2.0 * ops.max_displacement(r_star, nb_pos, np.ones(N, np.bool_)) > skin:
+            nb = build_neighbours(r_star, self._re_max + skin, active)
+            nb_pos = r_star
+            info["rebuilds"] += 1
+        info["neighbours"] += time.perf_counter() - t
+
+        # 3-4. n*, Dirichlet set, source, matrix
+        t = time.perf_counter()
+        mirror = cfg.wall_pressure == "mirror"
+        gvec = (0.0, -cfg.g)
+        if mirror:
+            # walls seen from the frame that falls with gravity over the step: the
+            # hydrostatic part of the wall reaction comes from the ghost pressures
+            r_src = r_star.copy()
+            r_src[moving, 1] -= cfg.g * dt * dt
+            u_src = u_star.copy()
+            u_src[moving, 1] -= cfg.g * dt
+        else:
+            r_src, u_src = r_star, u_star
+        n_star, asym, nfluid = ops.density_asymmetry(r_src, kind, nb[0], nb[1], re_n, self.wk, d, active)
+        lab = labels_from_density(kind, n_star, asym, nfluid, self.n0, self.classify_params)
+        fluid_unknown = fluid & (lab != SURFACE) & (lab != ISOLATED)
+        if mirror:
+            unknown = fluid_unknown
+        else:
+            cp = self.classify_params
+            wall_air = (kind == WALL) & (((n_star < cp.beta * self.n0) & (asym > cp.asym))
+                                         | (n_star < cp.beta_min * self.n0))
+            unknown = fluid_unknown | ((kind == WALL) & ~wall_air)
+        src = self._source(n_star=n_star, n0=self.n0, rho=rho, dt=dt, gamma=cfg.ppe_gamma, vel=u_src,
+                           pos=r_src, start=nb[0], idx=nb[1], re=re_n, wk=self.wk, rows=unknown)
+        scale = self.lam_lap * self.n0_lap / (2.0 * DIM)
+        shift = scale * rho * cfg.ppe_alpha / dt**2
+        A, urows, diag, ghost = assemble_ppe(r_star, kind, unknown, nb[0], nb[1], re_lap, self.wk, shift,
+                                             mirror=mirror, rho=rho, g=gvec, p_old=state.p)
+        b = -scale * src[urows] + ghost
+        info["assemble"] = time.perf_counter() - t
+
+        # 5. solve
+        t = time.perf_counter()
+        x0 = state.p[urows] if cfg.warm_start else np.zeros(len(urows))
+        res = solve_ppe(A, diag, b, x0, tol=cfg.ppe_tol, maxiter=cfg.ppe_maxiter,
+                        preconditioner=cfg.preconditioner)
+        info.update(ppe_iters=res.iters, ppe_converged=res.converged, ppe_residual=res.residual,
+                    ppe_unknowns=len(urows))
+        if not np.isfinite(res.residual) or res.residual > PPE_FAIL_RESIDUAL:
+            raise DivergenceError(state.step, state.t,
+                                  f"the pressure solve failed (relative residual {res.residual:.3g} after "
+                                  f"{res.iters} iterations)")
+        p = np.zeros(N)
+        p[urows] = res.x
+        if cfg.clip_negative_pressure:
+            np.maximum(p, 0.0, out=p)
+        info["solve"] = time.perf_counter() - t
+
+        # 6. correction
+        t = time.perf_counter()
+        if mirror:
+            p = ops.wall_pressure(p, r_star, kind, nb[0], nb[1], re_n, self.wk, rho, gvec[0], gvec[1],
+                                  kind == WALL)
+        phat = ops.min_pressure(p, r_star, kind, nb[0], nb[1], re_n, fluid)
+        grad = ops.pressure_gradient(p, phat, r_star, kind, nb[0], nb[1], re_n, self.wk, DIM / self.n0,
+                                     fluid, cfg.gradient == "cmps")
+        du = -(dt / rho) * grad
+        vel1 = u_star + du
+        pos1 = r_star + dt * du
+        vel1[moving] = vel0[moving]
+        pos1[moving] = pos0[moving] + dt * vel0[moving]
+        state.pos = pos1
+        state.vel = vel1
+        state.p = p
+        state.t += dt
+        state.step += 1
+        info["correct"] = time.perf_counter() - t
+
+        # 7. classification at r^{n+1}
+        t = time.perf_counter()
+        if 2.0 * ops.max_displacement(pos1, nb_pos, np.ones(N, np.bool_)) > skin:
+            nb = None
+            info["rebuilds"] += 1
+        self._classify_end(state, nb)
+        info["classify"] = time.perf_counter() - t
+        info["correct"] += info["classify"]
+
+        if not state.is_finite():
+            raise DivergenceError(state.step, state.t, "NaN or infinite values appeared during the step")
+        info["total"] = time.perf_counter() - t_begin
+        return info
+
+    # ------------------------------------------------------------------ helpers
+    def _classify_end(self, state, nb):
+        d = self.cfg.d
+        re_n = self.cfg.re_n * d
+        active = state.kind != DUMMY
+        if nb is None:
+            nb = build_neighbours(state.pos, re_n, active)
+        n, asym, nfluid = ops.density_asymmetry(state.pos, state.kind, nb[0], nb[1], re_n, self.wk, d,
+                                                active)
+        label = labels_from_density(state.kind, n, asym, nfluid, self.n0, self.classify_params)
+        state.n = n
+        update_isolation(state, label)
+
+    def _surface_tension(self, state, nb):
+        try:
+            from .kernels.surface_tension import surface_tension_accel
+        except ImportError:
+            raise UserError("Surface tension (sigma > 0) needs sim.kernels.surface_tension, which is not "
+                            "available in this version; run with --set sigma=0.") from None
+        cfg = self.cfg
+        return surface_tension_accel(state.pos, state.kind, state.label, state.n, nb[0], nb[1],
+                                     cfg.re_n * cfg.d, self.n0, cfg.d, cfg.sigma, cfg.rho)
