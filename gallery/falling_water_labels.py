@@ -3,8 +3,8 @@
 Left: the whole scene (tank, piston, crest, nappe) of a run folder's frame,
 fluid particles coloured bulk / surface / isolated, wall and dummy particles
 grey. Right: the crest and the nappe enlarged, with the isolation events of
-the averaging window and the breakup point (``sim.breakup``) when the run
-has them. Writes ``gallery/out/falling_water_labels.png``.
+the jet (downstream of the apex at x = 0) in the averaging window and the
+breakup point (``sim.breakup``) when the run has them. Writes ``gallery/out/falling_water_labels.png``.
 
 Usage: ``python gallery/falling_water_labels.py --run DIR [--frame K]`` plots
 a run made by ``python -m sim run falling_water --out DIR``; without
@@ -70,7 +70,7 @@ def plot(run_dir: Path, frame: int = -1, png: Path | None = None) -> dict:
     try:
         bk = compute_breakup(run_dir)
         ev = breakup_events(run_dir)
-        ev = ev[(ev[:, 0] >= bk["t_window"][0]) & (ev[:, 0] <= bk["t_window"][1])]
+        ev = ev[(ev[:, 0] >= bk["t_window"][0]) & (ev[:, 0] <= bk["t_window"][1]) & (ev[:, 1] > 0.0)]
     except UserError:
         bk, ev = None, np.zeros((0, 4))
 

@@ -62,12 +62,22 @@ lower (``tests/test_falling_water.py`` states how much). The fall of 0.6 m
 the paper, where breakup follows right after the crest. Reynolds number
 ``q / nu = 5.0e4`` (the paper's 5.11e4 corresponds to ``nu = 0.978e-6``).
 
+Solver defaults changed for this scene: ``sigma = 0.0728 N/m`` (water at
+20 C; the paper's eq. (1) has surface tension) and ``collision_dist = 0.8 d``:
+in the thin nappe and the crest's free surface, particle pairs close to
+0.5-0.6 d and the pressure equation then gives 6e4 to 1e5 Pa between them,
+kicking particles to 5-10 m/s in one step (and the Courant bound then cuts
+the step tenfold); with the collision model acting from 0.8 d no step of the
+quick preset changed a particle's velocity by more than 2 m/s over 0.28 to
+0.45 s (the default 0.5 d: 4 m/s after five steps).
+
 Diagnostics logged with each frame (:func:`make_diagnostics`): ``q_crest``,
 the unit discharge through the vertical line ``x = 0`` over the apex,
 estimated from the particles in the strip ``|x| < q_strip d / 2``: each
 particle stands for the area ``d^2``, so ``int u dy = (1 / w) int int_strip
 u dA ~ sum_strip u_i d^2 / w`` with ``w = q_strip d``; ``head``, the water
-level in the middle half of the tank above the apex; ``n_fluid``. The exact
+level above the apex in the middle half of the tank (the median height of
+its surface particles plus ``d/2``); ``n_fluid``. The exact
 time-mean discharge between frames, from particles crossing ``x = 0``, is
 :func:`crest_discharge`.
 
@@ -90,7 +100,7 @@ import numpy as np
 
 from ..config import SolverConfig, param
 from ..errors import UserError
-from ..state import DUMMY, FLUID, ISOLATED, WALL
+from ..state import DUMMY, FLUID, SURFACE, WALL
 from .base import CaseSetup, assemble, lattice
 
 #: WES upstream quadrant for a vertical upstream face: (radius, x at the arc's upstream end), in H_d
@@ -131,6 +141,7 @@ class Config(SolverConfig):
     output_dt: float = param(0.02, "s", "interval between snapshots", min=0.0, min_exclusive=True)
     dt_max: float = param(5e-4, "s", "largest time step", min=0.0, min_exclusive=True)
     sigma: float = param(0.0728, "N/m", "surface tension coefficient (0: not computed)", min=0.0)
+    collision_dist: float = param(0.8, "d", "collision distance, in d", min=0.0, max=1.0)
 
     def __post_init__(self):
         super().__post_init__()
@@ -428,8 +439,8 @@ def make_diagnostics(geo: Geometry, d: float, q_strip: float):
         x, y = state.pos[:, 0], state.pos[:, 1]
         strip = fl & (np.abs(x) < 0.5 * w) & (y > geo.y_apex - d)
         q_crest = float(state.vel[strip, 0].sum() * d * d / w)
-        tank = fl & (x > xa) & (x < xb) & (state.label != ISOLATED)
-        head = float(y[tank].max() + 0.5 * d - geo.y_apex) if tank.any() else float("nan")
+        top = fl & (x > xa) & (x < xb) & (state.label == SURFACE)
+        head = float(np.median(y[top]) + 0.5 * d - geo.y_apex) if top.any() else float("nan")
         return {"q_crest": q_crest, "head": head, "n_fluid": int(np.count_nonzero(fl))}
 
     return diagnostics
