@@ -86,12 +86,12 @@ def plot(run_dir: Path, frame: int = -1, png: Path | None = None) -> dict:
                 ax.scatter(ev[:, 1], ev[:, 2], s=10, marker="x", c="k", lw=0.6, alpha=0.4,
                            label=f"isolation events ({len(ev)})")
             if bk is not None:
-                ax.plot(bk["x"], bk["y"], "r*", ms=14, mec="k",
+                ax.plot(bk["x"], bk["y"], "r*", ms=9, mec="k",
                         label=f"breakup point: U_s {bk['U_s']:.2f} m/s, {bk['theta']:.0f} deg, "
                               f"x_fws {bk['x_fws']:.3f} m")
             ax.set_xlim(zoom[0], zoom[1])
             ax.set_ylim(zoom[2], zoom[3])
-            ax.legend(loc="upper right", fontsize=7, markerscale=1.5)
+            ax.legend(loc="upper right", fontsize=7)
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")

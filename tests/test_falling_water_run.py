@@ -1,0 +1,117 @@
+"""Falling water end to end: a short coarse run through the time loop.
+
+The run: d = 2 cm (H_d = 4 d), a tank 0.3 m long whose piston rises at
+0.167 m/s, the water starting near the head the coarse crest settles to
+(``level0 = 1.2 H_d``), 0.8 s simulated (800 steps, about a minute on 2 idle
+cores). Tiers and tolerances:
+
+* Discharge: over the window [0.4, 0.8] s (after the start-up surge) the
+  time-mean discharge through the vertical line over the apex, counted from
+  particles crossing it between frames, is within 20 % of q = 0.05 m^2/s
+  (measured +16 %). The run is too short for a steady state: the water
+  starts at rest, the level overshoots while the flow over the crest speeds
+  up, and the window falls in the draining that follows (level swings of
+  1 to 2 cm over a tank 0.3 m long in 0.4 s: 0.0075 to 0.015 m^2/s); a
+  piston of half or double speed, or a count off by a factor, still fails. (The
+  steady-state figure comes from the full quick preset, 3 s:
+  ``benchmarks/bench_falling_water.py`` and the report.) The strip estimate
+  ``q_crest`` of the log agrees with the count within 15 % (it samples one
+  instant per frame). The run's summary carries the finalize note with the
+  same figure, and ``breakup.json``, when written, has the mist model's keys.
+* Mass: fluid particles plus removed ones equal the initial count at every
+  output (exact), and particles did leave through the outflow.
+* Stability: every frame is finite and no fluid particle is faster than 1.5
+  times the free-fall speed from the tank level to the outflow level.
+* The gallery plot of the run's last frame counts the labels of the frame
+  exactly and draws them (the surface colour covers some pixels).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim import io
+from sim.cases import falling_water as fw
+from sim.simulation import resolve_case_config, run
+
+SETS = ["preset=quick", "d=0.02", "tank_length=0.3", "tank_depth=0.35", "fall_height=0.55", "level0=1.2",
+        "output_dt=0.02", "dt_max=1e-3", "t_end=0.8", "breakup_t0=0.4"]
+WINDOW = (0.4, 0.8)
+
+
+@pytest.fixture(scope="module")
+def coarse_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("falling_water_run")
+    cfg = resolve_case_config(fw, None, SETS)
+    summary = run("falling_water", cfg, out=out, progress=False, vtu=False)
+    return cfg, out, summary
+
+
+def test_discharge_over_the_crest_matches_q(coarse_run):
+    cfg, out, summary = coarse_run
+    r = fw.crest_discharge(out, WINDOW)
+    err = r["q"] / cfg.q - 1
+    log = summary.log
+    t = np.array([row["t"] for row in log])
+    q_strip = np.array([row["q_crest"] for row in log])
+    sel = (t >= WINDOW[0]) & (t <= WINDOW[1])
+    print(f"coarse run: q over the crest {r['q']:.4f} m^2/s ({err:+.1%}) in {WINDOW} s, "
+          f"strip estimate {q_strip[sel].mean():.4f}, head {np.mean([row['head'] for row in log[-10:]]):.4f} m, "
+          f"wall {summary.wall_s:.0f} s")
+    assert abs(err) < 0.20
+    assert abs(q_strip[sel].mean() / r["q"] - 1) < 0.15
+    assert f"{r['q']:.4f} m^2/s" in summary.notes
+    bj = out / "breakup.json"
+    if bj.is_file():
+        import json
+        from sim.breakup import KEYS
+        assert tuple(json.loads(bj.read_text())) == KEYS
+    else:
+        assert "no breakup.json" in summary.notes
+
+
+def test_mass_is_conserved_up_to_the_outflow(coarse_run):
+    cfg, out, summary = coarse_run
+    log = summary.log
+    n0 = log[0]["n_fluid"]
+    assert all(row["n_fluid"] + row["removed"] == n0 for row in log)
+    assert log[-1]["removed"] > 10
+    assert all(row["n_fluid"] == row["n_fluid"] for row in log)
+
+
+def test_nothing_diverges(coarse_run):
+    cfg, out, summary = coarse_run
+    geo = fw.geometry(cfg)
+    v_fall = np.sqrt(2 * cfg.g * (geo.y_level0 + geo.H_d))  # tank level (with margin) to y = 0
+    vmax = 0.0
+    for f in io.list_frames(out):
+        s = io.read_snapshot(f)
+        assert np.isfinite(s["pos"]).all() and np.isfinite(s["vel"]).all() and np.isfinite(s["p"]).all()
+        fl = s["kind"] == 0
+        vmax = max(vmax, float(np.hypot(*s["vel"][fl].T).max()))
+    assert summary.t == pytest.approx(cfg.t_end)
+    assert vmax < 1.5 * v_fall, (vmax, v_fall)
+
+
+def test_gallery_plot_of_the_run(coarse_run, tmp_path):
+    import importlib.util
+    import pathlib
+
+    from PIL import Image
+
+    cfg, out, summary = coarse_run
+    spec = importlib.util.spec_from_file_location(
+        "fwl", pathlib.Path(__file__).resolve().parents[1] / "gallery" / "falling_water_labels.py")
+    fwl = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fwl)
+    r = fwl.plot(out, -1, tmp_path / "labels.png")
+    snap = io.read_snapshot(io.list_frames(out)[-1])
+    fl = snap["kind"] == 0
+    assert r["counts"] == {"bulk": int(np.sum(fl & (snap["label"] == 0))),
+                           "surface": int(np.sum(fl & (snap["label"] == 1))),
+                           "isolated": int(np.sum(fl & (snap["label"] == 2)))}
+    img = np.asarray(Image.open(r["png"]).convert("RGB")).astype(int)
+    surf = np.array([0x40, 0xC0, 0xFF])
+    close = np.abs(img - surf).sum(-1) < 40
+    assert close.sum() > 20
