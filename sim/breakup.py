@@ -15,6 +15,22 @@ Definitions (SPEC.md section 1, after Gotoh et al. 2003):
   the crest apex (``x > x_apex``; splashes on the tank's surface are not part
   of the jet) whose time lies in the averaging window ``[t0, t1]`` (default:
   the second half of the run, after the start-up surge).
+* Events within ``edge_d`` (3) particle diameters of the outflow edges of
+  the domain (``info_y_outflow``, ``info_x_outflow`` in ``run.toml``) are
+  left out: a clump that straddles the outflow level loses its lower part to
+  the removal, and what is left of it reads as newly isolated.
+* ``method="intact"``, the end of the intact sheet: in every frame of the
+  window, the fluid particles that are not isolated are linked within
+  ``2.1 d`` (the neighbourhood of the classifier); the largest connected
+  body is the reservoir with the sheet still attached, and its lowest
+  particle downstream of the apex is the tip of the intact sheet; the
+  breakup point is the mean tip. It needs no isolation event, so it holds
+  where the nappe is a few particles thick and sheds too few isolated pairs
+  for the paper's mean (the quick preset, d = 1 cm, second half of a 3 s
+  run: 2 events, 5 before those at the outflow edge were left out, and the
+  mean of those 5 moved by 18 cm between the halves of the window, while the
+  mean tip moves by 4 cm). ``method="auto"`` takes the events when the window holds
+  at least ``MIN_EVENTS`` of them, else the intact sheet.
 * ``U_s``: the mean speed of the SURFACE particles within ``radius`` (default
   ``5 d``, enlarged up to 4 times if no surface particle is that close) of the
   breakup point, over the frames in the window.
@@ -37,7 +53,9 @@ highest wall particle within ``d`` of ``x = 0``.
 
 ``breakup.json`` (read by the mist model): ``{"x": m, "y": m, "U_s": m/s,
 "theta": deg below horizontal, "x_fws": m, "t_window": [t0, t1], "n_events":
-int}``. Command line: ``python -m sim.breakup RUN_DIR [--t0 T0] [--t1 T1]``.
+int}`` (``n_events``: the events in the window, whichever method placed the
+point). Command line: ``python -m sim.breakup RUN_DIR [--t0 T0] [--t1 T1]
+[--method events|intact|auto]`` (default ``auto``).
 
 References
 ----------
@@ -60,6 +78,9 @@ from .state import BULK, FLUID, ISOLATED, SURFACE, WALL
 #: pair distance of an isolation event, in d (the search circle r = 2.1 d of the paper)
 EVENT_RADIUS = 2.1
 KEYS = ("x", "y", "U_s", "theta", "x_fws", "t_window", "n_events")
+#: fewest events in the window for ``method="auto"`` to use them
+MIN_EVENTS = 10
+METHODS = ("events", "intact", "auto")
 
 
 def _groups(points: np.ndarray, r: float) -> list[np.ndarray]:
@@ -123,13 +144,18 @@ def breakup_events(run_dir: str | Path, radius_d: float = EVENT_RADIUS) -> np.nd
     return events_from_frames(_frames(run_dir), radius_d)
 
 
-def _apex(run_dir: Path, frames: list[dict]) -> tuple[float, float]:
+def _run_info(run_dir: Path) -> dict:
     toml = Path(run_dir) / "run.toml"
-    if toml.is_file():
-        from .config import load_toml
-        p = load_toml(toml)
-        if "info_apex_x" in p and "info_apex_y" in p:
-            return float(p["info_apex_x"]), float(p["info_apex_y"])
+    if not toml.is_file():
+        return {}
+    from .config import load_toml
+    return load_toml(toml)
+
+
+def _apex(run_dir: Path, frames: list[dict]) -> tuple[float, float]:
+    p = _run_info(run_dir)
+    if "info_apex_x" in p and "info_apex_y" in p:
+        return float(p["info_apex_x"]), float(p["info_apex_y"])
     f0 = frames[0]
     d = f0["d"]
     near = (f0["kind"] == WALL) & (np.abs(f0["pos"][:, 0]) <= d)
@@ -167,6 +193,27 @@ def _jet_profile(frame: dict, x0: float, x1: float, along: str) -> tuple[np.ndar
     return strips, val
 
 
+def intact_tip(frame: dict, x_apex: float) -> np.ndarray | None:
+    """Lowest particle downstream of ``x_apex`` of the largest connected water body, or None."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    body = (frame["kind"] == FLUID) & (frame["label"] != ISOLATED)
+    P = frame["pos"][body]
+    if len(P) == 0:
+        return None
+    pairs = cKDTree(P).query_pairs(EVENT_RADIUS * frame["d"], output_type="ndarray")
+    n = len(P)
+    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, lab = connected_components(g, directed=False)
+    main = lab == np.bincount(lab).argmax()
+    jet = main & (P[:, 0] > x_apex)
+    if not jet.any():
+        return None
+    return P[jet][np.argmin(P[jet, 1])]
+
+
 def _arc_to_nearest(poly: np.ndarray, p: np.ndarray) -> float:
     """Arc length along ``poly`` (K, 2) from its start to its point nearest ``p``."""
     a, b = poly[:-1], poly[1:]
@@ -179,10 +226,16 @@ def _arc_to_nearest(poly: np.ndarray, p: np.ndarray) -> float:
 
 
 def breakup_from_frames(frames: list[dict], apex: tuple[float, float], t_window=None, *,
-                        radius_d: float = 5.0, along: str = "centre") -> dict:
-    """The breakup point of a sequence of snapshots (module docstring); keys :data:`KEYS`."""
+                        radius_d: float = 5.0, along: str = "centre", method: str = "events",
+                        edges: tuple[float, float] | None = None, edge_d: float = 3.0) -> dict:
+    """The breakup point of a sequence of snapshots (module docstring); keys :data:`KEYS`.
+
+    ``edges`` is ``(y_outflow, x_outflow)`` of the domain, or None.
+    """
     if along not in ("centre", "front"):
         raise ValueError(f"along must be 'centre' or 'front', not {along!r}")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
     times = np.array([f["t"] for f in frames])
     d = frames[0]["d"]
     if t_window is None:
@@ -191,15 +244,26 @@ def breakup_from_frames(frames: list[dict], apex: tuple[float, float], t_window=
     if not t1 > t0:
         raise UserError(f"The averaging window [{t0}, {t1}] is empty; give t1 > t0.")
     ev = events_from_frames(frames)
-    inwin = ev[(ev[:, 0] >= t0) & (ev[:, 0] <= t1) & (ev[:, 1] > apex[0])]
-    if len(inwin) == 0:
-        raise UserError(f"No isolation events downstream of the crest between t = {t0:.4g} and {t1:.4g} s "
-                        f"(of {len(ev)} in the run); run the case longer or widen the averaging window.")
-    xb, yb = inwin[:, 1].mean(), inwin[:, 2].mean()
+    keep = (ev[:, 0] >= t0) & (ev[:, 0] <= t1) & (ev[:, 1] > apex[0])
+    if edges is not None:
+        keep &= (ev[:, 2] > edges[0] + edge_d * d) & (ev[:, 1] < edges[1] - edge_d * d)
+    inwin = ev[keep]
     win = [f for f in frames if t0 <= f["t"] <= t1]
     if not win:
         raise UserError(f"No frame lies in the averaging window [{t0:.4g}, {t1:.4g}] s; widen it.")
-
+    use_events = method == "events" or (method == "auto" and len(inwin) >= MIN_EVENTS)
+    if use_events:
+        if len(inwin) == 0:
+            raise UserError(f"No isolation events downstream of the crest between t = {t0:.4g} and "
+                            f"{t1:.4g} s (of {len(ev)} in the run); run the case longer, widen the "
+                            f"averaging window or use method='intact'.")
+        xb, yb = inwin[:, 1].mean(), inwin[:, 2].mean()
+    else:
+        tips = [intact_tip(f, apex[0]) for f in win]
+        tips = np.array([p for p in tips if p is not None]).reshape(-1, 2)
+        if len(tips) == 0:
+            raise UserError(f"No water downstream of the crest in [{t0:.4g}, {t1:.4g}] s; run the case longer.")
+        xb, yb = tips.mean(0)
     # surface velocity near the breakup point
     vel = []
     for grow in (1, 2, 3, 4):
@@ -245,7 +309,7 @@ def breakup_from_frames(frames: list[dict], apex: tuple[float, float], t_window=
 
 
 def compute_breakup(run_dir: str | Path, t_window=None, *, apex=None, radius_d: float = 5.0,
-                    along: str = "centre") -> dict:
+                    along: str = "centre", method: str = "events", edge_d: float = 3.0) -> dict:
     """Breakup point, ``U_s``, ``theta`` and ``x_fws`` of a run folder (module docstring).
 
     Parameters
@@ -255,6 +319,9 @@ def compute_breakup(run_dir: str | Path, t_window=None, *, apex=None, radius_d: 
     apex : ``(x, y)`` of the crest apex (m); default from ``run.toml``.
     radius_d : search radius for the surface velocity, in d.
     along : ``"centre"`` (nappe centreline) or ``"front"`` (its upper edge) for ``x_fws``.
+    method : ``"events"`` (the paper's mean of isolation events), ``"intact"``
+        (the mean tip of the intact sheet) or ``"auto"``.
+    edge_d : events this close (in d) to the outflow edges named in ``run.toml`` are left out.
 
     Returns
     -------
@@ -263,7 +330,12 @@ def compute_breakup(run_dir: str | Path, t_window=None, *, apex=None, radius_d: 
     frames = _frames(run_dir)
     if apex is None:
         apex = _apex(Path(run_dir), frames)
-    return breakup_from_frames(frames, apex, t_window, radius_d=radius_d, along=along)
+    info = _run_info(Path(run_dir))
+    edges = None
+    if "info_y_outflow" in info and "info_x_outflow" in info:
+        edges = (float(info["info_y_outflow"]), float(info["info_x_outflow"]))
+    return breakup_from_frames(frames, apex, t_window, radius_d=radius_d, along=along, method=method,
+                               edges=edges, edge_d=edge_d)
 
 
 def write_breakup(run_dir: str | Path, t_window=None, **kw) -> Path:
@@ -275,13 +347,15 @@ def write_breakup(run_dir: str | Path, t_window=None, **kw) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m sim.breakup RUN_DIR [--t0 T0] [--t1 T1]``: write ``RUN_DIR/breakup.json``."""
+    """``python -m sim.breakup RUN_DIR [--t0 T0] [--t1 T1] [--method M]``: write ``RUN_DIR/breakup.json``."""
     import argparse
 
     ap = argparse.ArgumentParser(prog="python -m sim.breakup", description=main.__doc__)
     ap.add_argument("run_dir")
     ap.add_argument("--t0", type=float, help="start of the averaging window (s)")
     ap.add_argument("--t1", type=float, help="end of the averaging window (s)")
+    ap.add_argument("--method", choices=METHODS, default="auto",
+                    help="events (the paper's), intact (end of the intact sheet) or auto (default)")
     args = ap.parse_args(argv)
     try:
         win = None
@@ -290,7 +364,7 @@ def main(argv: list[str] | None = None) -> int:
             t_last = io.read_snapshot(frames[-1])["t"] if frames else 0.0
             win = (args.t0 if args.t0 is not None else 0.5 * t_last,
                    args.t1 if args.t1 is not None else t_last)
-        path = write_breakup(args.run_dir, win)
+        path = write_breakup(args.run_dir, win, method=args.method)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

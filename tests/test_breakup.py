@@ -14,6 +14,11 @@ Tiers and tolerances
   is rebuilt from strips of width d).
 * The same frames without the isolation bookkeeping (``iso_t0`` NaN): events
   are found from the label changes, at the frame times and positions.
+* Pairs at the outflow level (cut from their clumps by the removal) are left
+  out when ``run.toml`` names the outflow edges (exact count).
+* ``method="intact"``: a sheet with a gap at a known place; the mean tip is
+  the lowest particle still attached, to 1e-9 m; ``auto`` switches to it
+  when the window holds fewer than ``MIN_EVENTS`` events.
 * ``breakup.json`` has exactly the keys the mist model reads.
 """
 
@@ -46,8 +51,10 @@ def _event_s(k):
     return 0.30 + 0.02 * ((k % 3) - 1)
 
 
-def _make_run(tmp_path, bookkeeping=True, n_frames=21, dt_out=0.05):
+def _make_run(tmp_path, bookkeeping=True, n_frames=21, dt_out=0.05, gap=None, edge_pairs=False):
     s_grid = np.arange(0.0, 0.6, D)
+    if gap is not None:  # a break in the sheet: the part downstream is a separate body
+        s_grid = s_grid[(s_grid < gap[0]) | (s_grid > gap[1])]
     offs = np.array([-1.5, -0.5, 0.5, 1.5]) * D
     S, O = np.meshgrid(s_grid, offs, indexing="ij")
     jet = np.array([0.0, Y0]) + S.reshape(-1, 1) * E + O.reshape(-1, 1) * NRM
@@ -77,6 +84,10 @@ def _make_run(tmp_path, bookkeeping=True, n_frames=21, dt_out=0.05):
             for dx in (-0.5, 0.5):  # a splash upstream of the apex: an event, not of the jet
                 new.append((next_id, tk, np.array([-0.3, 0.6]) + dx * D * np.array([1.0, 0.0])))
                 next_id += 1
+            if edge_pairs:  # a pair at the outflow level, cut from its clump by the removal
+                for dx in (-0.5, 0.5):
+                    new.append((next_id, tk, np.array([0.35, 0.01]) + dx * D * np.array([1.0, 0.0])))
+                    next_id += 1
         iso.extend(new)
         ids = np.array([i for i, _, _ in iso], np.int64)
         t0s = np.array([t0 for _, t0, _ in iso])
@@ -139,6 +150,40 @@ def test_events_without_bookkeeping(tmp_path):
     assert r["theta"] == pytest.approx(THETA, abs=1e-9)
 
 
+def test_outflow_edge_events_left_out(tmp_path):
+    _make_run(tmp_path, edge_pairs=True)
+    win = (0.5, 1.0)
+    r_all = compute_breakup(tmp_path, win, apex=(0.0, Y0))
+    assert r_all["n_events"] == 30  # no edges named: the outflow pairs count
+    (tmp_path / "run.toml").write_text(to_toml({"info_apex_x": 0.0, "info_apex_y": Y0,
+                                                "info_y_outflow": 0.0, "info_x_outflow": 0.8}))
+    r = compute_breakup(tmp_path, win)
+    assert r["n_events"] == 20
+    s_mean = np.mean([_event_s(k) for k in range(11, 21)])
+    assert r["x"] == pytest.approx(_jet_point(s_mean)[0], abs=1e-9)
+
+
+def test_intact_sheet_tip(tmp_path):
+    gap = (0.445, 0.485)
+    _make_run(tmp_path, gap=gap)
+    r = compute_breakup(tmp_path, (0.5, 1.0), apex=(0.0, Y0), method="intact")
+    s_last = np.arange(0.0, 0.6, D)
+    s_last = s_last[s_last < gap[0]].max()
+    tip = _jet_point(s_last, -1.5 * D)  # the lowest particle of the sheet still attached
+    assert r["x"] == pytest.approx(tip[0], abs=1e-9) and r["y"] == pytest.approx(tip[1], abs=1e-9)
+    assert r["U_s"] == pytest.approx(U_SURF, abs=1e-9)
+    assert r["theta"] == pytest.approx(THETA, abs=1e-9)
+    assert abs(r["x_fws"] - s_last) < 0.1 * D + 1.5 * D
+    assert r["n_events"] == 20
+    # auto: the events when the window holds at least MIN_EVENTS of them, else the tip
+    from sim.breakup import MIN_EVENTS
+    r_auto = compute_breakup(tmp_path, (0.5, 1.0), apex=(0.0, Y0), method="auto")
+    assert r_auto["n_events"] >= MIN_EVENTS and r_auto["x"] != pytest.approx(tip[0], abs=1e-6)
+    r_few = compute_breakup(tmp_path, (0.8, 1.0), apex=(0.0, Y0), method="auto")
+    assert r_few["n_events"] == 8 < MIN_EVENTS
+    assert r_few["x"] == pytest.approx(tip[0], abs=1e-9)
+
+
 def test_breakup_json_and_errors(tmp_path):
     _make_run(tmp_path)
     path = write_breakup(tmp_path, (0.5, 1.0), apex=(0.0, Y0))
@@ -149,4 +194,6 @@ def test_breakup_json_and_errors(tmp_path):
     r = compute_breakup(tmp_path, (0.5, 1.0))
     assert abs(r["x_fws"] - data["x_fws"]) < 0.5 * D
     with pytest.raises(UserError, match="No isolation events"):
+        compute_breakup(tmp_path, (0.0, 0.01), apex=(0.0, Y0))
+    with pytest.raises(UserError, match="No frame lies"):
         compute_breakup(tmp_path, (2.0, 3.0), apex=(0.0, Y0))

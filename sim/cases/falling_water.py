@@ -482,6 +482,7 @@ def build(cfg: Config) -> CaseSetup:
     info = {
         "H_d": geo.H_d, "tank_length": geo.L, "piston_speed": geo.V, "apex_x": 0.0, "apex_y": geo.y_apex,
         "x_upstream_face": geo.x_u, "x_crest_edge": geo.x_end,
+        "y_outflow": domain[2], "x_outflow": domain[1],
         "y_crest_edge": float(geo.y_apex - wes_depth(geo.x_end, geo.H_d)),
         "y_piston0": geo.y_piston0, "y_level0": geo.y_level0, "crest_vertices": int(len(geo.face)),
         "n_fluid": int(len(fluid)), "n_wall": n_wall, "n_dummy": n_dummy,
@@ -502,10 +503,13 @@ def finalize(out, cfg: Config, summary) -> str:
     """At the end of a run: write ``breakup.json`` and report the discharge over the crest.
 
     Called by the time loop (:func:`sim.simulation.run`) when the run reaches
-    ``t_end``; returns lines for the run summary. A run with no isolation
-    event in the window writes no ``breakup.json`` and says so.
+    ``t_end``; returns lines for the run summary. The breakup point is
+    :func:`sim.breakup.compute_breakup` with ``method="auto"``: the paper's
+    mean of isolation events when the window holds enough of them, else the
+    mean tip of the intact sheet. A run with no water downstream of the crest
+    in the window writes no ``breakup.json`` and says so.
     """
-    from ..breakup import write_breakup
+    from ..breakup import MIN_EVENTS, write_breakup
 
     window = averaging_window(cfg)
     lines = []
@@ -516,10 +520,12 @@ def finalize(out, cfg: Config, summary) -> str:
     except UserError as exc:
         lines.append(f"no discharge estimate: {exc}")
     try:
-        path = write_breakup(out, window)
+        path = write_breakup(out, window, method="auto")
         import json
         r = json.loads(Path(path).read_text())
-        lines.append(f"breakup point ({r['x']:.3f}, {r['y']:.3f}) m from {r['n_events']} events: "
+        how = (f"the mean of {r['n_events']} isolation events" if r["n_events"] >= MIN_EVENTS else
+               f"the intact sheet's mean tip ({r['n_events']} isolation events, under {MIN_EVENTS})")
+        lines.append(f"breakup point ({r['x']:.3f}, {r['y']:.3f}) m from {how}: "
                      f"U_s = {r['U_s']:.3f} m/s, theta = {r['theta']:.1f} deg, x_fws = {r['x_fws']:.3f} m "
                      f"-> {path}")
     except UserError as exc:
