@@ -13,9 +13,10 @@ while later, with the jet falling, the Courant bound may shorten the step
 The targets are 2 minutes (quick) and 10 minutes (paper) per simulated
 second on 2 cores.
 
-Takes about 5 minutes on 2 idle cores with the defaults (much longer on a
-loaded machine); ``--quick`` about 1 minute; ``--full`` runs both presets to
-their ``t_end`` (hours).
+Takes about 6 minutes on 2 busy cores (load 9) with the defaults;
+``--quick`` about 1 minute; ``--full`` runs both presets to their ``t_end``
+(the quick preset took 23 minutes on the busy machine; the paper preset
+would take hours).
 Usage: ``python benchmarks/bench_falling_water.py [--quick] [--full]``.
 """
 

@@ -68,7 +68,7 @@ def plot(run_dir: Path, frame: int = -1, png: Path | None = None) -> dict:
     d = snap["d"]
     fluid = kind == 0
     try:
-        bk = compute_breakup(run_dir)
+        bk = compute_breakup(run_dir, method="auto")
         ev = breakup_events(run_dir)
         ev = ev[(ev[:, 0] >= bk["t_window"][0]) & (ev[:, 0] <= bk["t_window"][1]) & (ev[:, 1] > 0.0)]
     except UserError:
