@@ -8,7 +8,8 @@ cores). Tiers and tolerances:
 * Discharge: over the window [0.4, 0.8] s (after the start-up surge) the
   time-mean discharge through the vertical line over the apex, counted from
   particles crossing it between frames, is within 20 % of q = 0.05 m^2/s
-  (measured +16 %). The run is too short for a steady state: the water
+  (measured +8 % and +16 % with two versions of the solver). The run is too
+  short for a steady state: the water
   starts at rest, the level overshoots while the flow over the crest speeds
   up, and the window falls in the draining that follows (level swings of
   1 to 2 cm over a tank 0.3 m long in 0.4 s: 0.0075 to 0.015 m^2/s); a
@@ -105,6 +106,8 @@ def test_gallery_plot_of_the_run(coarse_run, tmp_path):
         "fwl", pathlib.Path(__file__).resolve().parents[1] / "gallery" / "falling_water_labels.py")
     fwl = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(fwl)
+    assert fwl.main(["--run", str(out), "--out", str(tmp_path / "cli.png")]) == 0
+    assert (tmp_path / "cli.png").stat().st_size > 10_000
     r = fwl.plot(out, -1, tmp_path / "labels.png")
     snap = io.read_snapshot(io.list_frames(out)[-1])
     fl = snap["kind"] == 0
