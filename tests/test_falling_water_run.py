@@ -9,13 +9,12 @@ cores). Tiers and tolerances:
   time-mean discharge through the vertical line over the apex, counted from
   particles crossing it between frames, is within 20 % of q = 0.05 m^2/s
   (measured +8 % and +16 % with two versions of the solver). The run is too
-  short for a steady state: the water
-  starts at rest, the level overshoots while the flow over the crest speeds
-  up, and the window falls in the draining that follows (level swings of
-  1 to 2 cm over a tank 0.3 m long in 0.4 s: 0.0075 to 0.015 m^2/s); a
-  piston of half or double speed, or a count off by a factor, still fails. (The
-  steady-state figure comes from the full quick preset, 3 s:
-  ``benchmarks/bench_falling_water.py`` and the report.) The strip estimate
+  short for a steady state: the water starts at rest, the level overshoots
+  while the flow over the crest speeds up, and the window falls in the
+  draining that follows (level swings of 1 to 2 cm over a tank 0.3 m long
+  in 0.4 s: 0.0075 to 0.015 m^2/s); a piston of half or double speed, or a
+  count off by a factor, still fails. (The steady-state figure comes from the
+  full quick preset, 3 s, in the case's docstring.) The strip estimate
   ``q_crest`` of the log agrees with the count within 15 % (it samples one
   instant per frame). The run's summary carries the finalize note with the
   same figure, and ``breakup.json``, when written, has the mist model's keys.
