@@ -70,7 +70,8 @@ def plot(run_dir: Path, frame: int = -1, png: Path | None = None) -> dict:
     try:
         bk = compute_breakup(run_dir, method="auto")
         ev = breakup_events(run_dir)
-        ev = ev[(ev[:, 0] >= bk["t_window"][0]) & (ev[:, 0] <= bk["t_window"][1]) & (ev[:, 1] > 0.0)]
+        ev = ev[(ev[:, 0] >= bk["t_window"][0]) & (ev[:, 0] <= bk["t_window"][1]) & (ev[:, 1] > 0.0)
+                & (ev[:, 2] > 3 * d)]  # the jet's events, off the outflow level y = 0
     except UserError:
         bk, ev = None, np.zeros((0, 4))
 
