@@ -106,15 +106,20 @@ class Quality:
                 "Mist_Lighting": int(self.mist_lighting)}
 
 
-# Chosen from benchmarks/bench_povray_quality.py (error against a reference
-# render versus wall time): see that script's table.
+# Chosen from benchmarks/bench_povray_quality.py (fixed test scene, 240x135,
+# error against a reference with antialiasing 0.05/3, lit mist sampled 8 x 16;
+# table in benchmarks/out/povray_quality.txt): lighting the mist costs 10 to
+# 100 times more (a shadow ray through the medium for every light and sample)
+# for about one grey level of mean error, so neither preset lights it; draft
+# is the cheapest row (MAD 2.5 levels, SSIM 0.945), final adds antialiasing
+# 0.1/3 and water shadows (MAD 0.9, SSIM 0.987).
 QUALITY = {
-    "draft": Quality(antialias=False, aa_threshold=0.3, aa_depth=2, media_intervals=4,
+    "draft": Quality(antialias=False, aa_threshold=0.3, aa_depth=2, media_intervals=2,
                      media_samples=5, max_trace_level=5, water_shadows=False,
                      mist_lighting=False),
-    "final": Quality(antialias=True, aa_threshold=0.1, aa_depth=3, media_intervals=8,
-                     media_samples=10, max_trace_level=10, water_shadows=True,
-                     mist_lighting=True),
+    "final": Quality(antialias=True, aa_threshold=0.1, aa_depth=3, media_intervals=2,
+                     media_samples=5, max_trace_level=10, water_shadows=True,
+                     mist_lighting=False),
 }
 
 

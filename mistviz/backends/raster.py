@@ -44,7 +44,8 @@ from . import common as C
 
 SUPERSAMPLE = {"draft": 1, "final": 2}
 SPHERE_RES = ((200, 20, 14), (2000, 12, 8), (None, 8, 6))  # (max count, theta, phi)
-OPACITY_SAMPLES = 33
+OPACITY_SAMPLES = 4097    # points of the opacity transfer function
+PLANE_RINGS = 24          # grid lines of the ground and backdrop on each side of the centre
 _WINDOW_ENV = "VTK_DEFAULT_OPENGL_WINDOW"
 
 
@@ -80,27 +81,39 @@ def _checker_texture(pv, bg: Background):
     tex = pv.Texture(img)
     tex.repeat = True
     tex.interpolate = True
-    tex.mipmap = True
+    # no mipmaps: with them llvmpipe takes minutes (not 0.1 s) on a ground seen at
+    # grazing angles whose texture coordinates reach a few hundred
+    tex.mipmap = False
     return tex
 
 
-def _plane(pv, axis: int, level: float, centre: np.ndarray, half: float, checker: float):
+def _plane(pv, axis: int, level: float, centre: np.ndarray, half: float, checker: float,
+           near: float):
     """A square plane normal to ``axis`` at ``level`` with texture coordinates
     ``(a, b) / (2 checker)`` in world units, so that the checker square
-    ``(floor(a / checker) + floor(b / checker))`` even takes the first colour."""
+    ``(floor(a / checker) + floor(b / checker))`` even takes the first colour.
+
+    The plane is a grid whose cells grow geometrically from ``near`` beside
+    ``centre`` to ``half`` at its edge: llvmpipe slows down by a factor of a
+    thousand on single triangles tens of metres wide that the near plane clips.
+    """
     a_ax, b_ax = {1: (0, 2), 2: (0, 1)}[axis]
-    lo_a, hi_a = centre[a_ax] - half, centre[a_ax] + half
-    lo_b, hi_b = centre[b_ax] - half, centre[b_ax] + half
-    pts = np.zeros((4, 3))
+    g = np.geomspace(near, half, PLANE_RINGS)
+    steps = np.concatenate([-g[::-1], [0.0], g])
+    A, B = np.meshgrid(centre[a_ax] + steps, centre[b_ax] + steps, indexing="ij")
+    n = len(steps)
+    pts = np.zeros((n * n, 3))
     pts[:, axis] = level
-    pts[:, a_ax] = [lo_a, hi_a, hi_a, lo_a]
-    pts[:, b_ax] = [lo_b, lo_b, hi_b, hi_b]
-    mesh = pv.PolyData(pts, faces=np.array([4, 0, 1, 2, 3]))
+    pts[:, a_ax] = A.ravel()
+    pts[:, b_ax] = B.ravel()
+    k = np.arange(n * n).reshape(n, n)[:-1, :-1].ravel()
+    quads = np.column_stack([np.full(len(k), 4), k, k + n, k + n + 1, k + 1]).ravel()
+    mesh = pv.PolyData(pts, faces=quads)
     if checker > 0.0:
         mesh.active_texture_coordinates = np.column_stack([pts[:, a_ax], pts[:, b_ax]]) / (2.0 * checker)
     normal = np.zeros(3)
     normal[axis] = 1.0
-    mesh.point_data["Normals"] = np.tile(normal, (4, 1))
+    mesh.point_data["Normals"] = np.tile(normal, (len(pts), 1))
     mesh.point_data.active_normals_name = "Normals"
     return mesh
 
@@ -116,12 +129,12 @@ def _add_background(pv, pl, scene: Scene) -> None:
     tex = _checker_texture(pv, bg) if bg.checker > 0.0 else None
     planes = []
     if bg.ground_y is not None:
-        planes.append(_plane(pv, 1, bg.ground_y, centre, half, bg.checker))
+        planes.append(_plane(pv, 1, bg.ground_y, centre, half, bg.checker, 0.02 * diag))
     if bg.backdrop_z is not None:
         c = centre.copy()
         if bg.ground_y is not None:
             c[1] = bg.ground_y + half  # the wall stands on the ground
-        planes.append(_plane(pv, 2, bg.backdrop_z, c, half, bg.checker))
+        planes.append(_plane(pv, 2, bg.backdrop_z, c, half, bg.checker, 0.02 * diag))
     for mesh in planes:
         kw = dict(texture=tex) if tex is not None else dict(color=bg.ground_color)
         pl.add_mesh(mesh, ambient=C.GROUND_AMBIENT, diffuse=C.GROUND_DIFFUSE, specular=0.0,
@@ -185,6 +198,9 @@ def _add_volumes(pv, pl, scene: Scene) -> None:
         u = float(min(layer.spacing))
         rmax = float(rho.max())
         otf = vtkPiecewiseFunction()
+        # VTK interpolates alpha linearly between the points (in a table of at
+        # most 16384 entries): fine steps keep 1 - exp(-tau) right where a dense
+        # mist saturates within the first few per cent of its density range
         for r in np.linspace(0.0, rmax, OPACITY_SAMPLES):
             otf.AddPoint(float(r), float(1.0 - np.exp(-layer.extinction * r * u)))
         col = C.mist_color(scene, layer.material.color)

@@ -1,0 +1,173 @@
+"""POV-Ray image error against wall time over antialiasing and media sampling.
+
+Renders one scene (a run folder's frame, or the fixed test scene of
+:mod:`mistviz.backends.testscene`) with a grid of POV-Ray settings and
+compares each image with a high-quality reference render of the same scene:
+mean absolute difference (grey levels of 255), SSIM (scikit-image) and the
+share of pixels off by more than 16 levels, against the wall time. The time
+at 1280x720 is estimated as ``t0 + (t - t0) * pixels(720p) / pixels`` with
+``t0`` the time of an 8x8 render (start-up, parsing, the DF3 and the bounding
+boxes), since the rest of POV-Ray's cost is per pixel. The ``draft`` and ``final`` presets of :mod:`mistviz.backends.povray`
+were chosen from this table: ``draft`` the cheapest row within about 3 levels
+of the reference with lighting-free mist, ``final`` the most accurate row that
+stays under a minute at 1280x720.
+
+Writes ``benchmarks/out/povray_quality.txt`` (the table), ``.json`` and
+``.png`` (error against time). Takes about 20 minutes on 2 cores at the default
+240x135, most of it the reference (``--quick``: 160x90, a small grid and a
+cheaper reference, about a minute).
+
+Usage: ``python benchmarks/bench_povray_quality.py [RUN_DIR] [--frame N] [--quick]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import warnings
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from mistviz.backends import povray  # noqa: E402
+from mistviz.backends.common import read_png  # noqa: E402
+
+OUT = ROOT / "benchmarks" / "out"
+SIZE = (240, 135)
+QUICK_SIZE = (160, 90)
+TARGET = (1280, 720)
+REFERENCE = povray.Quality(antialias=True, aa_threshold=0.05, aa_depth=3, media_intervals=8,
+                           media_samples=16, max_trace_level=16, water_shadows=True,
+                           mist_lighting=True)
+QUICK_REFERENCE = replace(REFERENCE, aa_threshold=0.1, media_intervals=4, media_samples=10)
+AA = {"aa off": dict(antialias=False), "aa 0.3/2": dict(antialias=True, aa_threshold=0.3, aa_depth=2),
+      "aa 0.1/3": dict(antialias=True, aa_threshold=0.1, aa_depth=3)}
+MEDIA = [(1, 3), (2, 5), (4, 5), (4, 10)]
+LIT = {"lit": dict(water_shadows=True, mist_lighting=True, max_trace_level=10),
+       "unlit": dict(water_shadows=False, mist_lighting=False, max_trace_level=5)}
+
+
+def grid(quick: bool):
+    media = [(1, 3), (4, 5)] if quick else MEDIA
+    aas = ["aa off", "aa 0.3/2"] if quick else list(AA)
+    for lit in LIT:
+        for aa in aas:
+            for iv, sm in media:
+                q = replace(REFERENCE, media_intervals=iv, media_samples=sm, **AA[aa], **LIT[lit])
+                yield f"{lit}, {aa}, media {iv}x{sm}", q
+
+
+def scene_of(args):
+    from mistviz.backends.testscene import fixed_scene
+
+    if args.run_dir is None:
+        return fixed_scene(), "fixed test scene"
+    from mistviz.build import scene_for_run
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return scene_for_run(args.run_dir, frame=args.frame), f"{args.run_dir} frame {args.frame}"
+
+
+def render(scene, q, size, path: Path) -> tuple[np.ndarray, float]:
+    t0 = time.perf_counter()
+    povray.render(scene, path, width=size[0], height=size[1], settings=q)
+    return read_png(path).astype(np.float64), time.perf_counter() - t0
+
+
+def main(argv=None) -> int:
+    from skimage.metrics import structural_similarity
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("run_dir", nargs="?", help="run folder (default: the fixed test scene)")
+    ap.add_argument("--frame", default="last")
+    ap.add_argument("--quick", action="store_true", help="tiny size and a small grid")
+    args = ap.parse_args(argv)
+    size = QUICK_SIZE if args.quick else SIZE
+    reference = QUICK_REFERENCE if args.quick else REFERENCE
+    scene, what = scene_of(args)
+    OUT.mkdir(parents=True, exist_ok=True)
+    work = OUT / "povray_quality"
+    work.mkdir(exist_ok=True)
+    scale = TARGET[0] * TARGET[1] / (size[0] * size[1])
+    _, t0 = render(scene, povray.QUALITY["draft"], (8, 8), work / "tiny.png")
+
+    def at_720p(t: float) -> float:
+        return t0 + max(t - t0, 0.0) * scale
+
+    print(f"scene: {what}; {size[0]}x{size[1]}; start-up and parsing {t0:.2f} s; "
+          f"times at 1280x720 scaled by {scale:.0f}")
+    ref, t_ref = render(scene, reference, size, work / "reference.png")
+    print(f"reference ({reference}) {t_ref:.1f} s")
+    rows = []
+    for label, q in grid(args.quick):
+        img, t = render(scene, q, size, work / "candidate.png")
+        d = np.abs(img - ref)
+        ssim = structural_similarity(img, ref, channel_axis=2, data_range=255.0)
+        rows.append({"label": label, "settings": asdict(q), "wall_s": t, "wall_720p_s": at_720p(t),
+                     "mad": float(d.mean()), "ssim": float(ssim),
+                     "frac_over_16": float((d.max(axis=2) > 16).mean())})
+        r = rows[-1]
+        print(f"  {label:34s} {t:7.2f} s  ~{r['wall_720p_s']:7.1f} s at 720p  MAD {r['mad']:5.2f}  "
+              f"SSIM {r['ssim']:.4f}  >16: {100 * r['frac_over_16']:5.2f} %", flush=True)
+
+    lines = [f"POV-Ray quality against a reference render ({what}, {size[0]}x{size[1]})",
+             f"reference: {reference} ({t_ref:.1f} s); start-up {t0:.2f} s",
+             f"{'settings':34s} {'wall s':>8s} {'~720p s':>8s} {'MAD':>6s} {'SSIM':>7s} {'>16 %':>6s}"]
+    for r in rows:
+        lines.append(f"{r['label']:34s} {r['wall_s']:8.2f} {r['wall_720p_s']:8.1f} {r['mad']:6.2f} "
+                     f"{r['ssim']:7.4f} {100 * r['frac_over_16']:6.2f}")
+    for name in ("draft", "final"):
+        q = povray.QUALITY[name]
+        img, t = render(scene, q, size, work / f"{name}.png")
+        d = np.abs(img - ref)
+        ssim = structural_similarity(img, ref, channel_axis=2, data_range=255.0)
+        lines.append(f"{'preset ' + name:34s} {t:8.2f} {at_720p(t):8.1f} {d.mean():6.2f} {ssim:7.4f} "
+                     f"{100 * (d.max(axis=2) > 16).mean():6.2f}")
+        rows.append({"label": f"preset {name}", "settings": asdict(q), "wall_s": t,
+                     "wall_720p_s": at_720p(t), "mad": float(d.mean()), "ssim": float(ssim),
+                     "frac_over_16": float((d.max(axis=2) > 16).mean())})
+    text = "\n".join(lines) + "\n"
+    print(text)
+    (OUT / "povray_quality.txt").write_text(text)
+    (OUT / "povray_quality.json").write_text(json.dumps({"scene": what, "size": size,
+                                                         "reference_s": t_ref, "rows": rows}, indent=1))
+    _plot(rows, OUT / "povray_quality.png", what)
+    print(f"wrote {OUT / 'povray_quality.txt'}, .json and .png")
+    return 0
+
+
+def _plot(rows, path: Path, what: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5))
+    for r in rows:
+        preset = r["label"].startswith("preset")
+        marker = "*" if preset else ("o" if r["label"].startswith("lit") else "s")
+        ax.scatter(r["wall_720p_s"], r["mad"], marker=marker, s=120 if preset else 30,
+                   color="C3" if preset else ("C0" if marker == "o" else "C1"))
+        ax.annotate(r["label"].replace("media ", ""), (r["wall_720p_s"], r["mad"]), fontsize=6,
+                    xytext=(3, 2), textcoords="offset points")
+    ax.axvline(10, color="grey", lw=0.8, ls="--")
+    ax.axvline(60, color="grey", lw=0.8, ls=":")
+    ax.set_xscale("log")
+    ax.set_xlabel("estimated wall time at 1280x720 (s, 2 cores)")
+    ax.set_ylabel("mean absolute difference from the reference (levels of 255)")
+    ax.set_title(f"POV-Ray error against time: {what}\n(circles: lit mist and water shadows; "
+                 "squares: unlit; stars: presets)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
