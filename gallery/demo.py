@@ -8,7 +8,7 @@ What it does, each step a command a user can also type:
    clouds at the breakup point of this run);
 3. ``python -m mistviz render runs/demo --backend raster ...`` and
    ``--backend povray --quality draft`` (the paper's Fig. 4, 1280 x 720);
-4. ``gallery/compare_raster_povray.py`` (side by side, difference, SSIM).
+4. ``gallery/compare_raster_povray.py runs/demo`` (side by side, difference, SSIM).
 
 Stills go to ``gallery/out/``. Takes a few minutes on 2 cores (the
 simulation is most of it). A finished run in ``runs/demo`` is reused, an
@@ -84,12 +84,12 @@ def main(argv=None) -> int:
     _run([py, "-m", "mistviz", "render", run, "--backend", "raster", "--out", raster, *common])
     _run([py, "-m", "mistviz", "render", run, "--backend", "povray", "--quality", "draft",
           "--out", pov, *common])
-    cmp_png = out / f"falling_water_compare{tag}.png"
-    _run([py, ROOT / "gallery" / "compare_raster_povray.py", "--raster", raster, "--povray", pov,
-          "--out", cmp_png])
+    cmp_args = ["--quick"] if args.quick else []
+    _run([py, ROOT / "gallery" / "compare_raster_povray.py", run, "--out", out, *cmp_args])
     print(f"\nDemo done in {time.perf_counter() - t0:.0f} s. Stills:")
-    for p in (raster, pov, cmp_png):
+    for p in (raster, pov):
         print(f"  {p}")
+    print(f"  {out}/compare_* (raster vs POV-Ray, difference image, SSIM and mean difference)")
     print(f"Run folder (snapshots, series.pvd for ParaView, breakup.json, mist.npz): {run}")
     return 0
 

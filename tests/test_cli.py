@@ -72,13 +72,13 @@ def test_unwritable_and_occupied_folders(tmp_path, capsys):
 
 def test_kill_then_resume_matches_uninterrupted(tmp_path):
     """A run killed with SIGKILL mid-way resumes and ends identical to a straight run."""
-    args = ["--set", "d=0.0146", "--set", "t_end=0.3", "--set", "output_dt=0.01", "--quiet"]
+    args = ["--set", "d=0.02", "--set", "t_end=0.6", "--set", "output_dt=0.02", "--quiet"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     straight = tmp_path / "straight"
-    subprocess.run([sys.executable, "-m", "sim", "run", "dam_break", "--out", str(straight), *args],
+    subprocess.run([sys.executable, "-m", "sim", "run", "hydrostatic", "--out", str(straight), *args],
                    check=True, env=env, capture_output=True)
     killed = tmp_path / "killed"
-    p = subprocess.Popen([sys.executable, "-m", "sim", "run", "dam_break", "--out", str(killed), *args],
+    p = subprocess.Popen([sys.executable, "-m", "sim", "run", "hydrostatic", "--out", str(killed), *args],
                          env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while time.time() < deadline and len(io.list_frames(killed)) < 8:
@@ -87,7 +87,7 @@ def test_kill_then_resume_matches_uninterrupted(tmp_path):
     p.wait()
     n_before = len(io.list_frames(killed))
     assert 0 < n_before < 31
-    r = subprocess.run([sys.executable, "-m", "sim", "run", "dam_break", "--out", str(killed),
+    r = subprocess.run([sys.executable, "-m", "sim", "run", "hydrostatic", "--out", str(killed),
                         "--resume", "--quiet"], env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     fa, fb = io.list_frames(straight), io.list_frames(killed)

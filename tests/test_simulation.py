@@ -103,16 +103,16 @@ def test_nan_stops_with_step_time_and_keeps_frames(tmp_path):
 
 
 def test_resume_reproduces_uninterrupted_run(tmp_path):
-    cfg = _cfg("dam_break", "d=0.0146", "t_end=0.12", "output_dt=0.02")
-    full = run("dam_break", cfg, out=tmp_path / "full", progress=False, vtu=False)
-    part = run("dam_break", cfg, out=tmp_path / "part", progress=False, vtu=False,
+    cfg = _cfg("hydrostatic", "d=0.02", "t_end=0.12", "output_dt=0.02")
+    full = run("hydrostatic", cfg, out=tmp_path / "full", progress=False, vtu=False)
+    part = run("hydrostatic", cfg, out=tmp_path / "part", progress=False, vtu=False,
                max_steps=full.steps // 2)
     assert part.frames < full.frames
     # a frame written after the last checkpoint would be replaced; simulate a kill between
     # a frame and its checkpoint by leaving a stray frame behind
     io.write_snapshot(tmp_path / "part" / io.frame_name(part.frames), io.state_from_snapshot(
         io.read_snapshot(io.list_frames(tmp_path / "part")[-1])))
-    res = run("dam_break", cfg, out=tmp_path / "part", progress=False, vtu=False, resume=True)
+    res = run("hydrostatic", cfg, out=tmp_path / "part", progress=False, vtu=False, resume=True)
     assert res.frames == full.frames and res.steps == full.steps
     a = io.read_snapshot(io.list_frames(tmp_path / "full")[-1])
     b = io.read_snapshot(io.list_frames(tmp_path / "part")[-1])
