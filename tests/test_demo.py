@@ -1,0 +1,39 @@
+"""`make demo`'s script at a tiny size: every stage runs and the stills show water.
+
+Checks (tolerances): both stills exist at the asked size; each differs from
+its background-only render on more than 2 % of the pixels (the water and
+mist are drawn); the two backends agree on the background (SSIM > 0.9,
+written by the comparison script); breakup.json and mist.npz were written.
+"""
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_demo_quick_pipeline(tmp_path):
+    run, out = tmp_path / "run", tmp_path / "out"
+    r = subprocess.run([sys.executable, str(ROOT / "gallery" / "demo.py"), "--quick", "--run", str(run),
+                        "--out", str(out)], capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    from mistviz.backends.common import read_png
+
+    assert set(json.loads((run / "breakup.json").read_text())) >= {"U_s", "theta", "x_fws"}
+    with np.load(run / "mist.npz") as z:
+        assert z["front"].shape[1] == 100
+    for name in ("raster", "povray"):
+        img = read_png(out / f"falling_water_{name}_quick.png")
+        assert img.shape[:2] == (180, 320)
+        fg = read_png(out / f"compare_{name}.png").astype(float)
+        bg = read_png(out / f"compare_{name}_background.png").astype(float)
+        changed = np.mean(np.abs(fg - bg).max(axis=-1) > 10)
+        assert changed > 0.02, f"{name}: only {changed:.1%} of the pixels show water or mist"
+    text = (out / "compare_raster_povray.txt").read_text()
+    ssim_bg = float(re.search(r"background only:\s+SSIM ([0-9.]+)", text).group(1))
+    assert ssim_bg > 0.9
