@@ -7,17 +7,20 @@ mean absolute difference (grey levels of 255), SSIM (scikit-image) and the
 share of pixels off by more than 16 levels, against the wall time. The time
 at 1280x720 is estimated as ``t0 + (t - t0) * pixels(720p) / pixels`` with
 ``t0`` the time of an 8x8 render (start-up, parsing, the DF3 and the bounding
-boxes), since the rest of POV-Ray's cost is per pixel. The ``draft`` and ``final`` presets of :mod:`mistviz.backends.povray`
-were chosen from this table: ``draft`` the cheapest row within about 3 levels
-of the reference with lighting-free mist, ``final`` the most accurate row that
-stays under a minute at 1280x720.
+boxes), since the rest of POV-Ray's cost is per pixel (rough at small sizes:
+measure with ``benchmarks/bench_render.py``). The ``draft`` and ``final``
+presets of :mod:`mistviz.backends.povray` were chosen from this table: lit mist
+buys about one grey level for 10 to 100 times the time, so neither preset
+lights it; ``draft`` is the cheapest row, ``final`` adds antialiasing 0.1 at
+depth 2 (depth 3 halves the error again but doubles the time on a dam break's
+splash, beyond a minute at 1280x720).
 
 Writes ``benchmarks/out/povray_quality.txt`` (the table), ``.json`` and
 ``.png`` (error against time). Takes about 20 minutes on 2 cores at the default
 240x135, most of it the reference (``--quick``: 160x90, a small grid and a
 cheaper reference, about a minute).
 
-Usage: ``python benchmarks/bench_povray_quality.py [RUN_DIR] [--frame N] [--quick]``
+Usage: ``python benchmarks/bench_povray_quality.py [RUN_DIR] [--frame N] [--quick] [--reuse-reference]``
 """
 
 from __future__ import annotations
@@ -47,10 +50,15 @@ REFERENCE = povray.Quality(antialias=True, aa_threshold=0.05, aa_depth=3, media_
                            mist_lighting=True)
 QUICK_REFERENCE = replace(REFERENCE, aa_threshold=0.1, media_intervals=4, media_samples=10)
 AA = {"aa off": dict(antialias=False), "aa 0.3/2": dict(antialias=True, aa_threshold=0.3, aa_depth=2),
+      "aa 0.1/2": dict(antialias=True, aa_threshold=0.1, aa_depth=2),
       "aa 0.1/3": dict(antialias=True, aa_threshold=0.1, aa_depth=3)}
 MEDIA = [(1, 3), (2, 5), (4, 5), (4, 10)]
 LIT = {"lit": dict(water_shadows=True, mist_lighting=True, max_trace_level=10),
-       "unlit": dict(water_shadows=False, mist_lighting=False, max_trace_level=5)}
+       "unlit": dict(water_shadows=False, mist_lighting=False, max_trace_level=10)}
+# lit rows whose cost grows with the square of the media samples: left out
+# where the cheaper rows already show the trend (tens of minutes each)
+SKIP = {("lit", "aa 0.1/3", (4, 10)), ("lit", "aa 0.3/2", (4, 10)), ("lit", "aa 0.1/2", (4, 10)),
+        ("lit", "aa 0.1/3", (4, 5))}
 
 
 def grid(quick: bool):
@@ -59,6 +67,8 @@ def grid(quick: bool):
     for lit in LIT:
         for aa in aas:
             for iv, sm in media:
+                if (lit, aa, (iv, sm)) in SKIP:
+                    continue
                 q = replace(REFERENCE, media_intervals=iv, media_samples=sm, **AA[aa], **LIT[lit])
                 yield f"{lit}, {aa}, media {iv}x{sm}", q
 
@@ -88,6 +98,8 @@ def main(argv=None) -> int:
     ap.add_argument("run_dir", nargs="?", help="run folder (default: the fixed test scene)")
     ap.add_argument("--frame", default="last")
     ap.add_argument("--quick", action="store_true", help="tiny size and a small grid")
+    ap.add_argument("--reuse-reference", action="store_true",
+                    help="take the reference image of an earlier run of the same scene and size")
     args = ap.parse_args(argv)
     size = QUICK_SIZE if args.quick else SIZE
     reference = QUICK_REFERENCE if args.quick else REFERENCE
@@ -103,8 +115,16 @@ def main(argv=None) -> int:
 
     print(f"scene: {what}; {size[0]}x{size[1]}; start-up and parsing {t0:.2f} s; "
           f"times at 1280x720 scaled by {scale:.0f}")
-    ref, t_ref = render(scene, reference, size, work / "reference.png")
-    print(f"reference ({reference}) {t_ref:.1f} s")
+    ref_png, ref_json = work / "reference.png", work / "reference.json"
+    key = {"scene": what, "size": list(size), "settings": asdict(reference)}
+    if args.reuse_reference and ref_json.is_file() and json.loads(ref_json.read_text())["key"] == key:
+        ref = read_png(ref_png).astype(np.float64)
+        t_ref = json.loads(ref_json.read_text())["wall_s"]
+        print(f"reference reused from {ref_png} ({t_ref:.1f} s when rendered)")
+    else:
+        ref, t_ref = render(scene, reference, size, ref_png)
+        ref_json.write_text(json.dumps({"key": key, "wall_s": t_ref}))
+        print(f"reference ({reference}) {t_ref:.1f} s")
     rows = []
     for label, q in grid(args.quick):
         img, t = render(scene, q, size, work / "candidate.png")

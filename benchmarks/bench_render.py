@@ -30,6 +30,7 @@ sys.path.insert(0, str(ROOT))
 
 OUT = ROOT / "benchmarks" / "out"
 SIZE = (1280, 720)
+LAYERS = ("slab", "beads", "mist")  # as python -m mistviz render draws by default
 CASES = [("raster", "draft", 1.5), ("raster", "final", None), ("povray", "draft", 10.0),
          ("povray", "final", 60.0)]
 
@@ -52,7 +53,7 @@ def main(argv=None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             frame = args.frame if args.frame == "last" else int(args.frame)
-            scene = scene_for_run(args.run_dir, frame=frame)
+            scene = scene_for_run(args.run_dir, frame=frame, layers=LAYERS)
         what = f"{args.run_dir} t = {scene.t:.3g} s"
     else:
         scene, what = fixed_scene(), "fixed test scene"

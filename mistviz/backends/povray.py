@@ -107,18 +107,20 @@ class Quality:
 
 
 # Chosen from benchmarks/bench_povray_quality.py (fixed test scene, 240x135,
-# error against a reference with antialiasing 0.05/3, lit mist sampled 8 x 16;
-# table in benchmarks/out/povray_quality.txt): lighting the mist costs 10 to
-# 100 times more (a shadow ray through the medium for every light and sample)
-# for about one grey level of mean error, so neither preset lights it; draft
-# is the cheapest row (MAD 2.5 levels, SSIM 0.945), final adds antialiasing
-# 0.1/3 and water shadows (MAD 0.9, SSIM 0.987).
+# error against a reference with antialiasing 0.05/3 and lit mist sampled
+# 8 x 16; table in benchmarks/out/povray_quality.txt). Lighting the mist costs
+# 10 to 100 times more (a shadow ray through the medium for every light and
+# sample) for about one grey level of mean error, and the shadows of the
+# colourless water are faint but triple the cost on a dam break's splash, so
+# neither preset has them. draft: no antialiasing, 2 x 5 media samples;
+# final: antialiasing 0.1 at depth 2 (depth 3 costs twice as much on splashing
+# water, whose refraction triggers supersampling almost everywhere).
 QUALITY = {
     "draft": Quality(antialias=False, aa_threshold=0.3, aa_depth=2, media_intervals=2,
                      media_samples=5, max_trace_level=5, water_shadows=False,
                      mist_lighting=False),
-    "final": Quality(antialias=True, aa_threshold=0.1, aa_depth=3, media_intervals=2,
-                     media_samples=5, max_trace_level=10, water_shadows=True,
+    "final": Quality(antialias=True, aa_threshold=0.1, aa_depth=2, media_intervals=2,
+                     media_samples=5, max_trace_level=10, water_shadows=False,
                      mist_lighting=False),
 }
 
@@ -227,9 +229,16 @@ def _background(scene: Scene) -> str:
     return "".join(out)
 
 
-def _material(name: str, mat: Material) -> str:
+def _refracts(layer) -> bool:
+    """Whether a layer is drawn as a refracting solid: an ``ior > 1`` material on a
+    closed body. The ``outline`` layer is a flat preview sheet at z = 0, drawn as
+    a plain translucent surface (a sheet of no thickness cannot refract)."""
+    return layer.material.ior > 1.0 and layer.name != "outline"
+
+
+def _material(name: str, mat: Material, refracting: bool = True) -> str:
     rough = 1.0 / max(float(mat.specular_power), 1.0)
-    if mat.ior > 1.0:
+    if refracting and mat.ior > 1.0:
         a = np.asarray(mat.absorption, dtype=np.float64)
         fade = ""
         if np.max(a) > 0.0:
@@ -257,10 +266,10 @@ def _mesh(layer: MeshLayer, mat_name: str) -> str:
     if layer.normals is not None:
         parts.append(f"  normal_vectors {{ {len(pts)},\n    {_vectors(layer.normals)}\n  }}\n")
     parts.append(f"  face_indices {{ {len(faces)},\n    {_ivectors(faces)}\n  }}\n")
-    if layer.material.ior > 1.0:
+    if _refracts(layer):
         parts.append("  inside_vector <0, 0, 1>\n")
     parts.append(f"  material {{ {mat_name} }}\n")
-    if layer.material.ior > 1.0:
+    if _refracts(layer):
         parts.append("  #if (!Water_Shadows) no_shadow #end\n")
     parts.append("}\n")
     return "".join(parts)
@@ -313,7 +322,7 @@ def read_df3(path: str | Path) -> np.ndarray:
 def _water_extent(scene: Scene) -> tuple[np.ndarray, np.ndarray] | None:
     """Bounding box of the drawn refracting meshes and spheres, or None."""
     pts = [np.asarray(m.points, dtype=np.float64) for m in scene.meshes
-           if C.enabled(scene, m.name) and m.material.ior > 1.0 and len(m.points)]
+           if C.enabled(scene, m.name) and _refracts(m) and len(m.points)]
     for sp in scene.spheres:
         c = np.asarray(sp.centers, dtype=np.float64).reshape(-1, 3)
         if C.enabled(scene, sp.name) and sp.material.ior > 1.0 and len(c):
@@ -389,7 +398,7 @@ def scene_text(scene: Scene, width: int, height: int, df3: dict[str, float] | No
     for layer in scene.meshes:
         if C.enabled(scene, layer.name) and len(layer.faces):
             name = f"M_{layer.name}_{k}"
-            parts += ["\n", _material(name, layer.material), _mesh(layer, name)]
+            parts += ["\n", _material(name, layer.material, _refracts(layer)), _mesh(layer, name)]
             k += 1
     for layer in scene.spheres:
         if C.enabled(scene, layer.name) and len(np.asarray(layer.centers).reshape(-1, 3)):
