@@ -7,7 +7,8 @@ For an output ``out.png`` it writes the folder ``out_pov/`` holding
 ``scene.ini``  image size, antialiasing and the quality settings,
 
 so that ``cd out_pov && povray scene.ini`` renders ``image.png`` there by
-itself. :func:`render` runs exactly that (output redirected to a temporary
+itself. The quality settings are ``Declare=`` lines of ``scene.ini``; edit them
+there (a ``Declare=`` on POV-Ray's command line does not override the ini's). :func:`render` runs exactly that (output redirected to a temporary
 name) and renames the image onto ``out.png``.
 
 Mapping of the scene
