@@ -1,0 +1,96 @@
+"""MPS kernels against analytic values on a regular lattice.
+
+Tolerances: neighbour lists and lattice sums are exact (integer counts,
+1e-9 relative for sums); the Laplacian of ``x^2 + y^2`` (exactly 4) and the
+divergence of ``(x, y)`` (exactly 2) are asserted within 2 % at particles whose
+whole neighbourhood lies inside the lattice (the MPS models are exact there
+for these fields up to the lattice symmetry); the standard gradient of a
+linear field ``p = a x + b y`` (with ``p_i`` itself as the shift) within 2 %.
+"""
+
+import numpy as np
+import pytest
+
+from sim.cases.base import lattice
+from sim.classify import ClassifyParams, classify_particles
+from sim.kernels import operators as ops
+from sim.kernels.neighbours import build_neighbours
+from sim.kernels.weights import reference_values, weight_code
+from sim.state import BULK, FLUID, ISOLATED, SURFACE
+
+
+def test_neighbours_equal_brute_force():
+    rng = np.random.default_rng(3)
+    pos = rng.random((700, 2)) * [1.0, 0.5]
+    r = 0.04
+    start, idx = build_neighbours(pos, r)
+    d2 = ((pos[:, None, :] - pos[None, :, :]) ** 2).sum(-1)
+    for i in range(len(pos)):
+        want = set(np.nonzero((d2[i] <= r * r))[0]) - {i}
+        assert set(idx[start[i]:start[i + 1]]) == want
+
+
+@pytest.mark.parametrize("re", [2.1, 4.0])
+def test_n0_and_lambda_on_the_lattice(re):
+    d = 0.01
+    n0, lam = reference_values(d, re, weight_code("standard"))
+    k = np.arange(-6, 7)
+    X, Y = np.meshgrid(k * d, k * d)
+    r = np.hypot(X, Y).ravel()
+    r = r[(r > 0) & (r <= re * d)]
+    w = re * d / r - 1.0
+    assert n0 == pytest.approx(w.sum(), rel=1e-9)
+    assert lam == pytest.approx((w * r * r).sum() / w.sum(), rel=1e-9)
+
+
+def _interior_lattice(d=0.01, n=24, re=4.0):
+    pos = lattice(0.0, n * d, 0.0, n * d, d)
+    c = 0.5 * n * d
+    inner = np.all(np.abs(pos - c) < c - re * d - 1e-9, axis=1)
+    return pos, inner
+
+
+def test_laplacian_of_a_quadratic_and_divergence_of_a_linear_field():
+    d, re = 0.01, 4.0
+    wk = weight_code("standard")
+    pos, inner = _interior_lattice(d, re=re)
+    start, idx = build_neighbours(pos, re * d)
+    n0, lam = reference_values(d, re, wk)
+    phi = np.zeros_like(pos)
+    phi[:, 0] = (pos ** 2).sum(1)
+    lap = ops.laplacian_vector(phi, pos, start, idx, re * d, wk, 4.0 / (lam * n0), np.ones(len(pos), bool))
+    np.testing.assert_allclose(lap[inner, 0], 4.0, rtol=0.02)
+    re_n = 2.1
+    start, idx = build_neighbours(pos, re_n * d)
+    n0n, _ = reference_values(d, re_n, wk)
+    div = ops.divergence(pos.copy(), pos, start, idx, re_n * d, wk, 2.0 / n0n, np.ones(len(pos), bool))
+    np.testing.assert_allclose(div[inner], 2.0, rtol=0.02)
+
+
+def test_gradient_of_a_linear_field():
+    d, re = 0.01, 2.1
+    wk = weight_code("standard")
+    pos, inner = _interior_lattice(d, re=re)
+    start, idx = build_neighbours(pos, re * d)
+    n0, _ = reference_values(d, re, wk)
+    p = 3.0 * pos[:, 0] - 2.0 * pos[:, 1]
+    kind = np.zeros(len(pos), np.int8)
+    g = ops.pressure_gradient(p, p.copy(), pos, kind, start, idx, re * d, wk, 2.0 / n0,
+                              np.ones(len(pos), bool), False)
+    np.testing.assert_allclose(g[inner], np.tile([3.0, -2.0], (inner.sum(), 1)), rtol=0.02, atol=0.02)
+
+
+def test_flat_surface_is_one_particle_thick_and_a_lone_particle_is_isolated():
+    d = 0.01
+    pos = lattice(0.0, 0.3, 0.0, 0.2, d)       # 30 x 20 block, free surface on every side
+    lone = np.array([[0.6, 0.5]])
+    allpos = np.vstack([pos, lone])
+    kind = np.full(len(allpos), FLUID, np.int8)
+    label, n = classify_particles(allpos, kind, d, ClassifyParams())
+    block = label[:-1].reshape(30, 20)          # lattice order: x major, y minor
+    assert label[-1] == ISOLATED
+    # top row flagged, the rows below it not (away from the block's corners)
+    mid = slice(4, 26)
+    assert np.all(block[mid, -1] == SURFACE)
+    assert np.all(block[mid, 0] == SURFACE) and np.all(block[mid, 1:-1] == BULK)
+    assert np.all(block[4:26, 4:16] == BULK)
