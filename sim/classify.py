@@ -64,7 +64,7 @@ class ClassifyParams:
     asym: float = 0.2
     iso_neighbours: int = 1
     beta_min: float = 0.8
-    weight: str = "standard"
+    weight: str = "wendland"
 
     @classmethod
     def from_config(cls, cfg) -> "ClassifyParams":

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import time
 
+import numba
 import numpy as np
 
 from .classify import ClassifyParams, labels_from_density, update_isolation
@@ -47,8 +48,15 @@ from .state import DUMMY, FLUID, ISOLATED, SURFACE, WALL, ParticleState
 __all__ = ["MPSScheme", "SolverConfig"]
 
 DIM = 2
+#: below this many particles the kernels run on one thread (thread start-up costs more than it saves,
+#: and far more on a loaded machine)
+PARALLEL_MIN_PARTICLES = 4000
 #: a CG solve that ends above this relative residual stops the run
 PPE_FAIL_RESIDUAL = 1e-2
+#: extra PPE passes on a fresh state (all pressures zero) so that the mirror wall pressures settle
+FRESH_START_WALL_PASSES = 3
+#: a mirror-wall ghost below -AIR_BAND rho g d (above the free surface) is air in the corrected gradient
+AIR_BAND = 0.5
 #: fraction of the explicit-viscosity stability limit ``lambda / (2 D nu)`` used by stable_dt
 VISCOUS_SAFETY = 0.5
 
@@ -105,6 +113,27 @@ class MPSScheme:
 
     # ------------------------------------------------------------------ the step
     def step(self, state: ParticleState, dt: float) -> dict:
+        """Advance ``state`` in place by one step of at most ``dt`` (see :meth:`_step`)."""
+        threads = self._threads(state.N)
+        before = numba.get_num_threads()
+        if threads != before:
+            numba.set_num_threads(threads)
+        try:
+            info = self._step(state, dt)
+        finally:
+            if threads != before:
+                numba.set_num_threads(before)
+        info["threads"] = threads
+        return info
+
+    def _threads(self, N: int) -> int:
+        """Kernel threads for ``N`` particles: 1 below PARALLEL_MIN_PARTICLES, else cfg.threads (0: all)."""
+        most = numba.config.NUMBA_NUM_THREADS
+        if N < PARALLEL_MIN_PARTICLES:
+            return 1
+        return most if self.cfg.threads <= 0 else min(self.cfg.threads, most)
+
+    def _step(self, state: ParticleState, dt: float) -> dict:
         """Advance ``state`` in place by one step of at most ``dt``.
 
         A ``dt`` above :meth:`stable_dt` is reduced to it; the step taken is
@@ -114,7 +143,7 @@ class MPSScheme:
         -------
         info : dict with ``dt`` (s), ``ppe_iters``, ``ppe_converged``,
             ``ppe_residual``, ``ppe_unknowns``, ``collisions``,
-            ``rebuilds`` and the timings (s) ``neighbours``, ``explicit``,
+            ``rebuilds``, ``threads`` and the timings (s) ``neighbours``, ``explicit``,
             ``assemble``, ``solve``, ``correct``, ``total``.
 
         Raises
@@ -201,39 +230,62 @@ class MPSScheme:
                            pos=r_src, start=nb[0], idx=nb[1], re=re_n, wk=self.wk, rows=unknown)
         scale = self.lam_lap * self.n0_lap / (2.0 * DIM)
         shift = scale * rho * cfg.ppe_alpha / dt**2
-        A, urows, diag, ghost = assemble_ppe(r_star, kind, unknown, nb[0], nb[1], re_lap, self.wk, shift,
-                                             mirror=mirror, rho=rho, g=gvec, p_old=state.p)
-        b = -scale * src[urows] + ghost
+        rhs_src = -scale * src
         info["assemble"] = time.perf_counter() - t
+        info["solve"] = 0.0
+        info["ppe_iters"] = 0
+        # with mirror walls the wall pressures of the previous step enter the PPE as known values;
+        # a fresh state (all pressures zero) gets extra passes so that they settle at once
+        p_known = state.p
+        passes = 1
+        if mirror and not np.any(state.p[fluid]):
+            passes = 1 + FRESH_START_WALL_PASSES
+        for _ in range(passes):
+            t = time.perf_counter()
+            A, urows, diag, ghost = assemble_ppe(r_star, kind, unknown, nb[0], nb[1], re_lap, self.wk, shift,
+                                                 mirror=mirror, rho=rho, g=gvec, p_old=p_known)
+            b = rhs_src[urows] + ghost
+            info["assemble"] += time.perf_counter() - t
 
-        # 5. solve
-        t = time.perf_counter()
-        x0 = state.p[urows] if cfg.warm_start else np.zeros(len(urows))
-        res = solve_ppe(A, diag, b, x0, tol=cfg.ppe_tol, maxiter=cfg.ppe_maxiter,
-                        preconditioner=cfg.preconditioner)
-        info.update(ppe_iters=res.iters, ppe_converged=res.converged, ppe_residual=res.residual,
-                    ppe_unknowns=len(urows))
-        if not np.isfinite(res.residual) or res.residual > PPE_FAIL_RESIDUAL:
-            raise DivergenceError(state.step, state.t,
-                                  f"the pressure solve failed (relative residual {res.residual:.3g} after "
-                                  f"{res.iters} iterations)")
-        p = np.zeros(N)
-        p[urows] = res.x
-        if cfg.clip_negative_pressure:
-            np.maximum(p, 0.0, out=p)
-        info["solve"] = time.perf_counter() - t
+            # 5. solve
+            t = time.perf_counter()
+            x0 = p_known[urows] if cfg.warm_start else np.zeros(len(urows))
+            res = solve_ppe(A, diag, b, x0, tol=cfg.ppe_tol, maxiter=cfg.ppe_maxiter,
+                            preconditioner=cfg.preconditioner)
+            info["ppe_iters"] += res.iters
+            if not np.isfinite(res.residual) or res.residual > PPE_FAIL_RESIDUAL:
+                raise DivergenceError(state.step, state.t,
+                                      f"the pressure solve failed (relative residual {res.residual:.3g} after "
+                                      f"{res.iters} iterations)")
+            p = np.zeros(N)
+            p[urows] = res.x
+            if cfg.clip_negative_pressure:
+                np.maximum(p, 0.0, out=p)
+            p_known = p
+            info["solve"] += time.perf_counter() - t
+        info.update(ppe_converged=res.converged, ppe_residual=res.residual, ppe_unknowns=len(urows))
 
         # 6. correction
         t = time.perf_counter()
         if mirror:
+            # wall pressures extrapolated from their fluid neighbours: the standard and CMPS
+            # gradients use them, the corrected gradient uses its own ghosts; also the output
             p = ops.wall_pressure(p, r_star, kind, nb[0], nb[1], re_n, self.wk, rho, gvec[0], gvec[1],
                                   kind == WALL)
-        phat = ops.min_pressure(p, r_star, kind, nb[0], nb[1], re_n, fluid)
-        grad = ops.pressure_gradient(p, phat, r_star, kind, nb[0], nb[1], re_n, self.wk, DIM / self.n0,
-                                     fluid, cfg.gradient == "cmps")
+        if cfg.gradient == "corrected":
+            grad = ops.corrected_gradient(p, r_star, kind, nb[0], nb[1], re_n, self.wk, fluid, mirror, rho,
+                                          gvec[0], gvec[1], AIR_BAND * rho * cfg.g * d)
+        else:
+            phat = ops.min_pressure(p, r_star, kind, nb[0], nb[1], re_n, fluid)
+            grad = ops.pressure_gradient(p, phat, r_star, kind, nb[0], nb[1], re_n, self.wk, DIM / self.n0,
+                                         fluid, cfg.gradient == "cmps")
         du = -(dt / rho) * grad
         vel1 = u_star + du
         pos1 = r_star + dt * du
+        if cfg.repulsion_dist > 0:
+            pos1, vel1, hits = ops.pair_repulsion(pos1, vel1, kind, nb[0], nb[1], cfg.repulsion_dist * d,
+                                                  cfg.repulsion, dt, fluid)
+            info["repulsions"] = int(hits)
         vel1[moving] = vel0[moving]
         pos1[moving] = pos0[moving] + dt * vel0[moving]
         state.pos = pos1

@@ -284,7 +284,8 @@ def wall_pressure(p, pos, kind, start, idx, re, wk, rho, gx, gy, rows):
     """Pressure of wall rows extrapolated from their fluid neighbours (``mirror`` walls).
 
     ``p_w = sum_f w_wf (p_f + rho g . (r_w - r_f)) / sum_f w_wf`` (Adami, Hu
-    and Adams 2012); 0 for a wall with no fluid neighbour within ``re``.
+    and Adams 2012), at least 0 (a wall above the free surface holds air);
+    0 for a wall with no fluid neighbour within ``re``.
     """
     N = pos.shape[0]
     out = p.copy()
@@ -306,7 +307,7 @@ def wall_pressure(p, pos, kind, start, idx, re, wk, rho, gx, gy, rows):
                 w = weight(r, re, wk)
                 s += w
                 a += w * (p[j] + rho * (gx * dx + gy * dy))
-        out[i] = a / s if s > 0.0 else 0.0
+        out[i] = max(a / s, 0.0) if s > 0.0 else 0.0
     return out
 
 
@@ -381,3 +382,148 @@ def max_displacement(a, b, rows):
             dy = a[i, 1] - b[i, 1]
             m[i] = dx * dx + dy * dy
     return np.sqrt(m.max()) if N > 0 else 0.0
+
+
+@njit(**JIT_PARALLEL)
+def corrected_gradient(p, pos, kind, start, idx, re, wk, rows, mirror, rho, gx, gy, band):
+    """Gradient with the renormalisation (correction) matrix, exact for linear fields.
+
+    ``<grad p>_i = M_i^-1 sum_j (p_j - p_i) r_ij / r^2 w_ij``,
+    ``M_i = sum_j w_ij r_ij (x) r_ij / r^2`` (Randles and Libersky 1996;
+    Khayyer and Gotoh 2011, "gradient correction"): exact for a linear ``p``
+    whatever the particle arrangement, so a hydrostatic field exerts no
+    spurious force on a disordered arrangement.
+
+    Parameters
+    ----------
+    p : (N,) pressures.  pos, kind, start, idx : particles and neighbour list.
+    re : radius (m).  wk : weight code.  rows : (N,) bool, rows to evaluate.
+    mirror : a wall or dummy neighbour carries the ghost pressure
+        ``g_ij = p_i + rho g . r_ij`` (the Neumann condition of the PPE). A
+        wall whose own (extrapolated) pressure ``p_j`` exceeds the ghost by
+        more than ``2 band`` carries ``g_ij + (p_j - g_ij - 2 band)``: where
+        water is thrown against a wall (a surge toe, whose surface particles
+        hold ``p = 0``) the wall pushes back with the pressure of the water
+        around it, while at a still contact line (a difference of a few Pa)
+        the ghost alone acts. A neighbour whose pressure is below ``-band``
+        (clearly above the free surface) is left out like air; otherwise
+        negative values are taken as 0. Without ``mirror`` walls carry their
+        own pressure (left out when not positive) and dummies are left out.
+    rho, gx, gy : density and gravity vector.
+    band : Pa, ``rho g d / 2`` from the scheme (see ``mirror``).
+
+    Returns
+    -------
+    (N, 2) gradient. Where ``M_i`` is nearly singular
+    (``det M_i < 0.05 (sum_j w_ij)^2``: too few neighbours or all in a line)
+    the uncorrected ``2 / sum_j w_ij`` replaces ``M_i^-1``.
+
+    Notes
+    -----
+    A wall above the free surface taken as a point at pressure 0 would draw
+    the water up the wall (a consistent gradient points to low pressure);
+    leaving it out treats it as the air it stands in.
+    """
+    N = pos.shape[0]
+    out = np.zeros((N, 2))
+    for i in prange(N):
+        if not rows[i]:
+            continue
+        sx = 0.0
+        sy = 0.0
+        mxx = 0.0
+        mxy = 0.0
+        myy = 0.0
+        sw = 0.0
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            r2 = dx * dx + dy * dy
+            r = np.sqrt(r2)
+            if r > re or r2 == 0.0:
+                continue
+            if kind[j] == 0:
+                pj = p[j]
+            elif mirror:
+                pj = p[i] + rho * (gx * dx + gy * dy)
+                if kind[j] == 1:
+                    pj += max(p[j] - pj - 2.0 * band, 0.0)
+                if pj < -band:
+                    continue
+                pj = max(pj, 0.0)
+            elif kind[j] == 1 and p[j] > 0.0:
+                pj = p[j]
+            else:
+                continue
+            w = weight(r, re, wk)
+            f = (pj - p[i]) / r2 * w
+            sx += f * dx
+            sy += f * dy
+            mxx += w * dx * dx / r2
+            mxy += w * dx * dy / r2
+            myy += w * dy * dy / r2
+            sw += w
+        det = mxx * myy - mxy * mxy
+        if sw > 0.0 and det > 0.05 * sw * sw:
+            out[i, 0] = (myy * sx - mxy * sy) / det
+            out[i, 1] = (-mxy * sx + mxx * sy) / det
+        elif sw > 0.0:
+            out[i, 0] = 2.0 * sx / sw
+            out[i, 1] = 2.0 * sy / sw
+    return out
+
+
+@njit(**JIT_PARALLEL)
+def pair_repulsion(pos, vel, kind, start, idx, dist, coef, dt, rows):
+    """Restore the spacing of pairs closer than ``dist``: a momentum-conserving repulsion.
+
+    Every pair with ``r < dist`` gets the velocity change that would open
+    it by the fraction ``coef`` of its deficit ``dist - r`` in one step:
+    ``du_i = -coef (dist - r) / dt e_ij / 2`` between two fluid particles
+    (``du_j = -du_i``: momentum conserved) and ``-coef (dist - r) / dt e_ij``
+    against a wall or dummy (which does not move), ``e_ij = r_ij / r``.
+    Positions move by ``dt du_i``. All pairs are evaluated from the same
+    positions, so the result does not depend on the order.
+
+    This keeps particles from clustering and from entering walls where the
+    consistent (corrected) pressure gradient, which has no repulsive part,
+    would let them: the idea of the dynamic stabilisation of Tsuruta,
+    Khayyer and Gotoh (2013, Comput. Fluids 82, 158-164), here in its
+    simplest kinematic form.
+
+    Returns (new positions, new velocities, number of pairs seen from the rows).
+    """
+    N = pos.shape[0]
+    du = np.zeros((N, 2))
+    hits = np.zeros(N, np.int64)
+    d2 = dist * dist
+    for i in prange(N):
+        if not rows[i]:
+            continue
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            r2 = dx * dx + dy * dy
+            if r2 < d2 and r2 > 0.0:
+                r = np.sqrt(r2)
+                f = coef * (dist - r) / dt
+                if kind[j] == 0:
+                    f *= 0.5
+                du[i, 0] -= f * dx / r
+                du[i, 1] -= f * dy / r
+                hits[i] += 1
+    newpos = pos.copy()
+    newvel = vel.copy()
+    for i in prange(N):
+        if rows[i]:
+            newvel[i, 0] += du[i, 0]
+            newvel[i, 1] += du[i, 1]
+            newpos[i, 0] += dt * du[i, 0]
+            newpos[i, 1] += dt * du[i, 1]
+    return newpos, newvel, hits.sum()

@@ -122,7 +122,7 @@ def _row_fill(pos, kind, unk, urows, start, idx, re, wk, shift, mirror, rho, gx,
                     if pold[i] + dpg >= 0.0:
                         gsum += w * dpg      # ghost p_i + rho g.r_ij: the p_i parts cancel
                     else:
-                        s += w               # ghost above the free surface: p_j = 0
+                        s += w               # ghost above the free surface: air, p_j = 0
                 continue
             if kind[j] == 2:
                 continue
@@ -163,15 +163,15 @@ def assemble_ppe(pos, kind, unknown, start, idx, re, wk, shift, *, mirror=False,
     re : Laplacian radius (m).  wk : weight code.
     shift : added to every diagonal (the compressibility term, scaled:
         ``rho alpha / dt^2 * lambda n0 / (2 D)``, dimensionless).
-    mirror : walls and dummies are not unknowns but carry the ghost
-        pressure ``p_j = p_i + rho g . r_ij`` (a Neumann condition
-        ``dp/dn = rho g . n``); their terms ``w_ij rho g . r_ij`` go to the
-        right-hand side (``ghost``). Otherwise walls are ordinary unknowns
-        (or Dirichlet) and dummies are left out (Koshizuka and Oka 1996).
+    mirror : walls and dummies are not unknowns; each carries, seen from
+        ``i``, the ghost pressure ``p_j = p_i + rho g . r_ij`` (a Neumann
+        condition ``dp/dn = rho g . n``), whose term ``w_ij rho g . r_ij``
+        goes to the right-hand side (``ghost``), or the air pressure 0 (a
+        Dirichlet neighbour) where ``p_old_i + rho g . r_ij < 0``, above the
+        free surface. Otherwise walls are ordinary unknowns (or Dirichlet)
+        and dummies are left out (Koshizuka and Oka 1996).
     rho, g : density and gravity vector (m/s^2), used with ``mirror``.
-    p_old : (N,) the previous pressure, used with ``mirror`` to tell ghosts
-        above the free surface: where ``p_old_i + rho g . r_ij < 0`` the ghost
-        is the air pressure 0 (a Dirichlet neighbour) instead.
+    p_old : (N,) the previous pressure, used with ``mirror`` (above).
 
     Returns
     -------
@@ -180,8 +180,8 @@ def assemble_ppe(pos, kind, unknown, start, idx, re, wk, shift, *, mirror=False,
         ``A_ij = -w_ij`` for unknown ``j``.
     urows : (M,) int64, the particle index of each row.
     diag : (M,) the diagonal of ``A``.
-    ghost : (M,) ``sum_j w_ij rho g . r_ij`` over wall and dummy neighbours
-        (zero without ``mirror``), to add to the right-hand side.
+    ghost : (M,) the known wall and dummy terms of the right-hand side
+        (zero without ``mirror``).
     """
     urows = np.flatnonzero(unknown).astype(np.int64)
     unk = np.full(len(pos), -1, np.int64)
