@@ -244,7 +244,7 @@ class SolverConfig(Config):
     clip_negative_pressure: bool = param(True, "", "set negative pressures to 0 after the solve")
     collision: bool = param(True, "", "collision model against clustering (Koshizuka)")
     restitution: float = param(0.2, "", "restitution coefficient of the collision model", min=0.0, max=1.0)
-    collision_dist: float = param(0.5, "d", "collision distance, in d", min=0.0, max=1.0)
+    collision_dist: float = param(0.8, "d", "collision distance, in d", min=0.0, max=1.0)
     repulsion_dist: float = param(0.9, "d", "pairs closer than this are pushed apart (0: off)", min=0.0, max=1.0)
     repulsion: float = param(0.2, "", "fraction of the spacing deficit restored per step", min=0.0, max=1.0)
     seed: int = param(0, "", "seed of every random choice", min=0)

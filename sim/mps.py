@@ -174,6 +174,7 @@ class MPSScheme:
         skin = max(0.25 * d, 3.0 * dt * (vmax + cfg.g * dt))
         nb = build_neighbours(pos0, self._re_max + skin, active)
         nb_pos = pos0
+        nbs = self._small_list(pos0, nb, re_n + skin)
         info["neighbours"] = time.perf_counter() - t
 
         # 2. explicit: viscosity, gravity, surface tension
@@ -189,7 +190,7 @@ class MPSScheme:
         u_star[fluid] += dt * acc[fluid]
         r_star = pos0 + dt * u_star
         if cfg.collision:
-            r_star, u_star, hits = ops.collision(r_star, u_star, kind, nb[0], nb[1], cfg.collision_dist * d,
+            r_star, u_star, hits = ops.collision(r_star, u_star, kind, nbs[0], nbs[1], cfg.collision_dist * d,
                                                  cfg.restitution, dt, fluid)
             info["collisions"] = int(hits)
         else:
@@ -200,6 +201,7 @@ class MPSScheme:
         if 2.0 * ops.max_displacement(r_star, nb_pos, np.ones(N, np.bool_)) > skin:
             nb = build_neighbours(r_star, self._re_max + skin, active)
             nb_pos = r_star
+            nbs = self._small_list(r_star, nb, re_n + skin)
             info["rebuilds"] += 1
         info["neighbours"] += time.perf_counter() - t
 
@@ -216,7 +218,7 @@ class MPSScheme:
             u_src[moving, 1] -= cfg.g * dt
         else:
             r_src, u_src = r_star, u_star
-        n_star, asym, nfluid = ops.density_asymmetry(r_src, kind, nb[0], nb[1], re_n, self.wk, d, active)
+        n_star, asym, nfluid = ops.density_asymmetry(r_src, kind, nbs[0], nbs[1], re_n, self.wk, d, active)
         lab = labels_from_density(kind, n_star, asym, nfluid, self.n0, self.classify_params)
         fluid_unknown = fluid & (lab != SURFACE) & (lab != ISOLATED)
         if mirror:
@@ -227,7 +229,7 @@ class MPSScheme:
                                          | (n_star < cp.beta_min * self.n0))
             unknown = fluid_unknown | ((kind == WALL) & ~wall_air)
         src = self._source(n_star=n_star, n0=self.n0, rho=rho, dt=dt, gamma=cfg.ppe_gamma, vel=u_src,
-                           pos=r_src, start=nb[0], idx=nb[1], re=re_n, wk=self.wk, rows=unknown)
+                           pos=r_src, start=nbs[0], idx=nbs[1], re=re_n, wk=self.wk, rows=unknown)
         scale = self.lam_lap * self.n0_lap / (2.0 * DIM)
         shift = scale * rho * cfg.ppe_alpha / dt**2
         rhs_src = -scale * src
@@ -270,21 +272,21 @@ class MPSScheme:
         if mirror:
             # wall pressures extrapolated from their fluid neighbours: the standard and CMPS
             # gradients use them, the corrected gradient uses its own ghosts; also the output
-            p = ops.wall_pressure(p, r_star, kind, nb[0], nb[1], re_n, self.wk, rho, gvec[0], gvec[1],
+            p = ops.wall_pressure(p, r_star, kind, nbs[0], nbs[1], re_n, self.wk, rho, gvec[0], gvec[1],
                                   kind == WALL)
         if cfg.gradient == "corrected":
-            grad = ops.corrected_gradient(p, r_star, kind, nb[0], nb[1], re_n, self.wk, fluid, mirror, rho,
+            grad = ops.corrected_gradient(p, r_star, kind, nbs[0], nbs[1], re_n, self.wk, fluid, mirror, rho,
                                           gvec[0], gvec[1], AIR_BAND * rho * cfg.g * d)
         else:
-            phat = ops.min_pressure(p, r_star, kind, nb[0], nb[1], re_n, fluid)
-            grad = ops.pressure_gradient(p, phat, r_star, kind, nb[0], nb[1], re_n, self.wk, DIM / self.n0,
+            phat = ops.min_pressure(p, r_star, kind, nbs[0], nbs[1], re_n, fluid)
+            grad = ops.pressure_gradient(p, phat, r_star, kind, nbs[0], nbs[1], re_n, self.wk, DIM / self.n0,
                                          fluid, cfg.gradient == "cmps")
         du = -(dt / rho) * grad
         vel1 = u_star + du
         pos1 = r_star + dt * du
         if cfg.repulsion_dist > 0:
-            pos1, vel1, hits = ops.pair_repulsion(pos1, vel1, kind, nb[0], nb[1], cfg.repulsion_dist * d,
-                                                  cfg.repulsion, dt, fluid)
+            pos1, vel1, hits = ops.pair_repulsion(pos1, vel1, kind, nbs[0], nbs[1], cfg.repulsion_dist * d,
+                                                  cfg.repulsion, dt, fluid, True)
             info["repulsions"] = int(hits)
         vel1[moving] = vel0[moving]
         pos1[moving] = pos0[moving] + dt * vel0[moving]
@@ -298,9 +300,9 @@ class MPSScheme:
         # 7. classification at r^{n+1}
         t = time.perf_counter()
         if 2.0 * ops.max_displacement(pos1, nb_pos, np.ones(N, np.bool_)) > skin:
-            nb = None
+            nbs = None
             info["rebuilds"] += 1
-        self._classify_end(state, nb)
+        self._classify_end(state, nbs)
         info["classify"] = time.perf_counter() - t
         info["correct"] += info["classify"]
 
@@ -321,6 +323,11 @@ class MPSScheme:
         label = labels_from_density(state.kind, n, asym, nfluid, self.n0, self.classify_params)
         state.n = n
         update_isolation(state, label)
+
+    @staticmethod
+    def _small_list(pos, nb, r):
+        """The pairs of ``nb`` within ``r``: the list the re_n kernels loop over (a quarter of the pairs)."""
+        return restrict_neighbours(pos, nb[0], nb[1], r)
 
     def _surface_tension(self, state, nb):
         try:

@@ -477,7 +477,7 @@ def corrected_gradient(p, pos, kind, start, idx, re, wk, rows, mirror, rho, gx, 
 
 
 @njit(**JIT_PARALLEL)
-def pair_repulsion(pos, vel, kind, start, idx, dist, coef, dt, rows):
+def pair_repulsion(pos, vel, kind, start, idx, dist, coef, dt, rows, kick):
     """Restore the spacing of pairs closer than ``dist``: a momentum-conserving repulsion.
 
     Every pair with ``r < dist`` gets the velocity change that would open
@@ -485,7 +485,9 @@ def pair_repulsion(pos, vel, kind, start, idx, dist, coef, dt, rows):
     ``du_i = -coef (dist - r) / dt e_ij / 2`` between two fluid particles
     (``du_j = -du_i``: momentum conserved) and ``-coef (dist - r) / dt e_ij``
     against a wall or dummy (which does not move), ``e_ij = r_ij / r``.
-    Positions move by ``dt du_i``. All pairs are evaluated from the same
+    Positions move by ``dt du_i``; with ``kick`` false only the positions
+    change (a pure shift), which measured worse: the velocity change is what
+    damps a disordered arrangement. All pairs are evaluated from the same
     positions, so the result does not depend on the order.
 
     This keeps particles from clustering and from entering walls where the
@@ -522,8 +524,9 @@ def pair_repulsion(pos, vel, kind, start, idx, dist, coef, dt, rows):
     newvel = vel.copy()
     for i in prange(N):
         if rows[i]:
-            newvel[i, 0] += du[i, 0]
-            newvel[i, 1] += du[i, 1]
+            if kick:
+                newvel[i, 0] += du[i, 0]
+                newvel[i, 1] += du[i, 1]
             newpos[i, 0] += dt * du[i, 0]
             newpos[i, 1] += dt * du[i, 1]
     return newpos, newvel, hits.sum()
