@@ -21,9 +21,9 @@ Why the defaults (``re_n = 2.1``, ``beta = 0.97``, ``asym = 0.2``,
 ``beta_min = 0.8``, ``iso_neighbours = 1``): on a square lattice with a flat
 free surface the top row has ``n / n0 = 0.68`` and ``a = 0.49``, the row below
 it ``n / n0 = 0.992`` and ``a = 0.015``; in a settled, disordered tank the
-interior particles keep ``a`` below about 0.1 (``tests/test_classify.py``
-measures it), so 0.2 separates the top row from the rest with a margin on both
-sides. A lone particle or a pair is isolated; a 3 x 3 blob is not (its
+interior particles keep ``a`` below 0.12 and ``n`` above 0.88 ``n0``
+(``tests/test_classify.py`` measures a block disordered by 0.1 d), so 0.2
+separates the top row from the rest with a margin on both sides. A lone particle or a pair is isolated; a 3 x 3 blob is not (its
 particles have 3 to 8 fluid neighbours), its edge is surface and its centre
 (symmetric) bulk. Water sliding on a wall with no fluid neighbour is isolated.
 
@@ -56,7 +56,12 @@ class ClassifyParams:
     asym : ... and the asymmetry ``a`` above this.
     iso_neighbours : isolated with at most this many fluid neighbours within ``re_n d``.
     beta_min : surface whatever the asymmetry when ``n < beta_min n0``.
-    weight : weight function name (``standard`` or ``wendland``).
+    weight : weight function of ``n`` (``standard``: eq. (5) of the paper).
+        The classifier keeps the paper's weight whatever weight the solver
+        uses elsewhere: its density varies less with the spacing than the
+        Wendland weight's (in a block disordered by 0.1 d the interior keeps
+        ``n > 0.88 n0`` and ``a < 0.12`` with it, against ``0.78`` and
+        ``0.199`` with Wendland's), which is the margin the thresholds need.
     """
 
     re_n: float = 2.1
@@ -64,13 +69,13 @@ class ClassifyParams:
     asym: float = 0.2
     iso_neighbours: int = 1
     beta_min: float = 0.8
-    weight: str = "wendland"
+    weight: str = "standard"
 
     @classmethod
     def from_config(cls, cfg) -> "ClassifyParams":
-        """The classifier thresholds of a :class:`sim.config.SolverConfig` (or any object with them)."""
+        """The thresholds of a :class:`sim.config.SolverConfig` (or any object with them); the weight stays standard."""
         kw = {}
-        for name in ("re_n", "beta", "asym", "iso_neighbours", "beta_min", "weight"):
+        for name in ("re_n", "beta", "asym", "iso_neighbours", "beta_min"):
             if hasattr(cfg, name):
                 kw[name] = getattr(cfg, name)
         return cls(**kw)

@@ -73,8 +73,12 @@ class MPSScheme:
 
     Attributes
     ----------
-    n0, lam : reference number density and ``lambda`` (m^2) for ``re_n``.
-    n0_lap, lam_lap : the same for ``re_lap`` (the Laplacian).
+    n0, lam : reference number density and ``lambda`` (m^2) of the paper's
+        weight (5) at ``re_n``: what ``state.n`` (the classifier's density) is
+        compared with, and what the surface-tension kernel gets.
+    n0_k, lam_k : the same for the solver's weight ``cfg.weight`` at ``re_n``
+        (gradient, divergence and the density term of the PPE source).
+    n0_lap, lam_lap : the solver's weight at ``re_lap`` (the Laplacian).
     """
 
     def __init__(self, cfg: SolverConfig, state: ParticleState):
@@ -83,9 +87,11 @@ class MPSScheme:
             raise UserError(f"The state's particle diameter {state.d} differs from the configured d = {cfg.d}; "
                             f"build the case with the same d.")
         self.wk = weight_code(cfg.weight)
-        self.n0, self.lam = reference_values(cfg.d, cfg.re_n, self.wk)
-        self.n0_lap, self.lam_lap = reference_values(cfg.d, cfg.re_lap, self.wk)
         self.classify_params = ClassifyParams.from_config(cfg)
+        self.cls_wk = weight_code(self.classify_params.weight)
+        self.n0, self.lam = reference_values(cfg.d, cfg.re_n, self.cls_wk)
+        self.n0_k, self.lam_k = reference_values(cfg.d, cfg.re_n, self.wk)
+        self.n0_lap, self.lam_lap = reference_values(cfg.d, cfg.re_lap, self.wk)
         self._source = SOURCES[cfg.ppe_source]
         self._re_max = max(cfg.re_n, cfg.re_lap) * cfg.d
         if state.N:
@@ -218,17 +224,21 @@ class MPSScheme:
             u_src[moving, 1] -= cfg.g * dt
         else:
             r_src, u_src = r_star, u_star
-        n_star, asym, nfluid = ops.density_asymmetry(r_src, kind, nbs[0], nbs[1], re_n, self.wk, d, active)
-        lab = labels_from_density(kind, n_star, asym, nfluid, self.n0, self.classify_params)
+        n_cls, asym, nfluid = ops.density_asymmetry(r_src, kind, nbs[0], nbs[1], re_n, self.cls_wk, d, active)
+        lab = labels_from_density(kind, n_cls, asym, nfluid, self.n0, self.classify_params)
+        if self.wk == self.cls_wk:
+            n_star = n_cls
+        else:
+            n_star = ops.density_asymmetry(r_src, kind, nbs[0], nbs[1], re_n, self.wk, d, active)[0]
         fluid_unknown = fluid & (lab != SURFACE) & (lab != ISOLATED)
         if mirror:
             unknown = fluid_unknown
         else:
             cp = self.classify_params
-            wall_air = (kind == WALL) & (((n_star < cp.beta * self.n0) & (asym > cp.asym))
-                                         | (n_star < cp.beta_min * self.n0))
+            wall_air = (kind == WALL) & (((n_cls < cp.beta * self.n0) & (asym > cp.asym))
+                                         | (n_cls < cp.beta_min * self.n0))
             unknown = fluid_unknown | ((kind == WALL) & ~wall_air)
-        src = self._source(n_star=n_star, n0=self.n0, rho=rho, dt=dt, gamma=cfg.ppe_gamma, vel=u_src,
+        src = self._source(n_star=n_star, n0=self.n0_k, rho=rho, dt=dt, gamma=cfg.ppe_gamma, vel=u_src,
                            pos=r_src, start=nbs[0], idx=nbs[1], re=re_n, wk=self.wk, rows=unknown)
         scale = self.lam_lap * self.n0_lap / (2.0 * DIM)
         shift = scale * rho * cfg.ppe_alpha / dt**2
@@ -279,7 +289,7 @@ class MPSScheme:
                                           gvec[0], gvec[1], AIR_BAND * rho * cfg.g * d)
         else:
             phat = ops.min_pressure(p, r_star, kind, nbs[0], nbs[1], re_n, fluid)
-            grad = ops.pressure_gradient(p, phat, r_star, kind, nbs[0], nbs[1], re_n, self.wk, DIM / self.n0,
+            grad = ops.pressure_gradient(p, phat, r_star, kind, nbs[0], nbs[1], re_n, self.wk, DIM / self.n0_k,
                                          fluid, cfg.gradient == "cmps")
         du = -(dt / rho) * grad
         vel1 = u_star + du
@@ -318,7 +328,7 @@ class MPSScheme:
         active = state.kind != DUMMY
         if nb is None:
             nb = build_neighbours(state.pos, re_n, active)
-        n, asym, nfluid = ops.density_asymmetry(state.pos, state.kind, nb[0], nb[1], re_n, self.wk, d,
+        n, asym, nfluid = ops.density_asymmetry(state.pos, state.kind, nb[0], nb[1], re_n, self.cls_wk, d,
                                                 active)
         label = labels_from_density(state.kind, n, asym, nfluid, self.n0, self.classify_params)
         state.n = n

@@ -1,0 +1,179 @@
+"""More kernels: neighbour-list edge cases, the Wendland weight, the corrected
+gradient, collision and pair repulsion, the PPE matrix and its solvers.
+
+Tolerances: neighbour lists exact; reference values 1e-9 relative against a
+direct sum written here; the corrected gradient of a linear field on a
+disordered arrangement 1e-9 (it is exact by construction), while the
+uncorrected one misses by more than 1 % there (so the test would catch a
+missing correction); collisions conserve momentum to 1e-12 and leave the
+normal relative velocity at ``-e`` times its value; the PPE matrix symmetric
+to 1e-12 with a positive smallest eigenvalue even for a closed region; all
+preconditioners agree with a direct solve to 1e-5 relative.
+"""
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+
+from sim.cases.base import lattice
+from sim.kernels import operators as ops
+from sim.kernels.neighbours import build_neighbours, restrict_neighbours
+from sim.kernels.ppe import assemble_ppe, solve_ppe
+from sim.kernels.weights import R_MIN_FRAC, reference_values, weight, weight_code
+from sim.state import FLUID, WALL
+
+
+def _brute(pos, r):
+    d2 = ((pos[:, None, :] - pos[None, :, :]) ** 2).sum(-1)
+    return [set(np.nonzero(d2[i] <= r * r)[0]) - {i} for i in range(len(pos))]
+
+
+def test_neighbours_with_a_stray_particle_inactive_rows_and_restriction():
+    rng = np.random.default_rng(7)
+    pos = np.vstack([rng.random((400, 2)) * 0.3, [[50.0, -20.0]], [[0.1, 0.1]], [[0.1, 0.1]]])
+    active = rng.random(len(pos)) < 0.7
+    start, idx = build_neighbours(pos, 0.03, active)
+    want = _brute(pos, 0.03)
+    for i in range(len(pos)):
+        got = set(idx[start[i]:start[i + 1]])
+        assert got == (want[i] if active[i] else set())
+    s2, i2 = restrict_neighbours(pos, start, idx, 0.015)
+    want2 = _brute(pos, 0.015)
+    for i in range(len(pos)):
+        assert set(i2[s2[i]:s2[i + 1]]) == (want2[i] if active[i] else set())
+    s0, i0 = build_neighbours(np.zeros((0, 2)), 0.1)
+    assert len(s0) == 1 and len(i0) == 0
+
+
+def test_wendland_weight_is_finite_at_zero_and_its_reference_values():
+    wk = weight_code("wendland")
+    assert weight(0.0, 2.1, wk) == 1.0 and weight(2.1, 2.1, wk) == 0.0
+    assert weight(0.0, 2.1, weight_code("standard")) == pytest.approx(1 / R_MIN_FRAC - 1)
+    d, re = 0.01, 2.1
+    n0, lam = reference_values(d, re, wk)
+    k = np.arange(-4, 5)
+    X, Y = np.meshgrid(k * d, k * d)
+    r = np.hypot(X, Y).ravel()
+    r = r[(r > 0) & (r <= re * d)]
+    q = r / (re * d)
+    w = (1 - q) ** 4 * (1 + 4 * q)
+    assert n0 == pytest.approx(w.sum(), rel=1e-9)
+    assert lam == pytest.approx((w * r * r).sum() / w.sum(), rel=1e-9)
+
+
+@pytest.mark.parametrize("weight_name", ["standard", "wendland"])
+def test_corrected_gradient_is_exact_for_a_linear_field_on_a_disordered_arrangement(weight_name):
+    d, re = 0.01, 2.1
+    wk = weight_code(weight_name)
+    rng = np.random.default_rng(1)
+    pos = lattice(0, 0.2, 0, 0.2, d) + rng.uniform(-0.2, 0.2, (400, 2)) * d
+    kind = np.zeros(len(pos), np.int8)
+    start, idx = build_neighbours(pos, re * d)
+    p = 1000.0 + 3000.0 * pos[:, 0] - 9000.0 * pos[:, 1]
+    rows = np.ones(len(pos), bool)
+    g = ops.corrected_gradient(p, pos, kind, start, idx, re * d, wk, rows, False, 998.2, 0.0, -9.81, 49.0)
+    inner = np.all(np.abs(pos - 0.1) < 0.1 - 3 * d, axis=1)
+    np.testing.assert_allclose(g[inner], np.tile([3000.0, -9000.0], (inner.sum(), 1)), rtol=1e-9)
+    n0, _ = reference_values(d, re, wk)
+    g0 = ops.pressure_gradient(p, p.copy(), pos, kind, start, idx, re * d, wk, 2.0 / n0, rows, False)
+    assert np.abs(g0[inner] - [3000.0, -9000.0]).max() > 90.0   # the uncorrected form misses by > 1 %
+
+
+def test_mirror_walls_give_a_hydrostatic_field_no_force():
+    # water on a floor of walls: the corrected gradient with ghost walls is exactly rho g
+    d, re, rho, g = 0.01, 2.1, 998.2, 9.81
+    fluid = lattice(0, 0.1, 0, 0.05, d)
+    floor = lattice(0, 0.1, -0.04, 0, d)
+    pos = np.vstack([fluid, floor])
+    kind = np.r_[np.full(len(fluid), FLUID), np.full(len(floor), WALL)].astype(np.int8)
+    p = np.where(kind == FLUID, rho * g * (0.05 - pos[:, 1]), 0.0)
+    start, idx = build_neighbours(pos, re * d)
+    rows = kind == FLUID
+    grad = ops.corrected_gradient(p, pos, kind, start, idx, re * d, weight_code("wendland"), rows, True,
+                                  rho, 0.0, -g, 0.5 * rho * g * d)
+    bottom = rows & (pos[:, 1] < 0.02) & (np.abs(pos[:, 0] - 0.05) < 0.025)
+    np.testing.assert_allclose(grad[bottom], np.tile([0.0, -rho * g], (bottom.sum(), 1)), atol=1e-6 * rho * g)
+
+
+def test_collision_conserves_momentum_and_applies_the_restitution():
+    d = 0.01
+    pos = np.array([[0.0, 0.0], [0.6 * d, 0.1 * d], [5 * d, 0.0], [5.5 * d, 0.0]])
+    vel = np.array([[1.0, 0.3], [-1.0, 0.0], [0.0, -1.0], [0.0, 0.0]])
+    kind = np.array([FLUID, FLUID, FLUID, WALL], np.int8)
+    start, idx = build_neighbours(pos, d)
+    rows = kind == FLUID
+    e = 0.2
+    newpos, newvel, hits = ops.collision(pos, vel, kind, start, idx, 0.8 * d, e, 1e-3, rows)
+    n = (pos[1] - pos[0]) / np.linalg.norm(pos[1] - pos[0])
+    vn0 = (vel[1] - vel[0]) @ n
+    vn1 = (newvel[1] - newvel[0]) @ n
+    assert vn0 < 0 and vn1 == pytest.approx(-e * vn0, rel=1e-12)
+    np.testing.assert_allclose(newvel[0] + newvel[1], vel[0] + vel[1], atol=1e-12)
+    t = np.array([-n[1], n[0]])
+    assert (newvel[1] - newvel[0]) @ t == pytest.approx((vel[1] - vel[0]) @ t, rel=1e-12)
+    # particle 2 is 0.5 d from a fixed wall, moving sideways: it does not approach, nothing happens
+    np.testing.assert_array_equal(newvel[2], vel[2])
+    np.testing.assert_array_equal(newvel[3], vel[3])
+    np.testing.assert_allclose(newpos[:2], pos[:2] + 1e-3 * (newvel[:2] - vel[:2]), atol=1e-15)
+    assert hits == 2
+
+
+def test_pair_repulsion_opens_close_pairs_and_conserves_momentum():
+    d = 0.01
+    pos = np.array([[0.0, 0.0], [0.7 * d, 0.0], [3 * d, 0.0], [3.5 * d, 0.0]])
+    vel = np.zeros((4, 2))
+    kind = np.array([FLUID, FLUID, FLUID, WALL], np.int8)
+    start, idx = build_neighbours(pos, d)
+    newpos, newvel, hits = ops.pair_repulsion(pos, vel, kind, start, idx, 0.9 * d, 0.5, 1e-3,
+                                              kind == FLUID, True)
+    gap = newpos[1, 0] - newpos[0, 0]
+    assert gap == pytest.approx(0.7 * d + 0.5 * 0.2 * d, rel=1e-12)      # half the deficit restored
+    np.testing.assert_allclose(newvel[0] + newvel[1], 0.0, atol=1e-12)
+    assert newpos[3, 0] - newpos[2, 0] == pytest.approx(0.5 * d + 0.5 * 0.4 * d, rel=1e-12)  # wall: all on 2
+
+
+def _blob_problem(closed=False):
+    d = 0.01
+    pos = lattice(0, 0.12, 0, 0.12, d)
+    kind = np.zeros(len(pos), np.int8)
+    if closed:
+        unknown = np.ones(len(pos), bool)          # no Dirichlet particle at all
+    else:
+        edge = np.any((pos < 1.5 * d) | (pos > 0.12 - 1.5 * d), axis=1)
+        unknown = ~edge
+    start, idx = build_neighbours(pos, 4.0 * d)
+    wk = weight_code("wendland")
+    return pos, kind, unknown, start, idx, 4.0 * d, wk
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_ppe_matrix_is_symmetric_positive_definite(closed):
+    pos, kind, unknown, start, idx, re, wk = _blob_problem(closed)
+    shift = 1e-4
+    A, urows, diag, ghost = assemble_ppe(pos, kind, unknown, start, idx, re, wk, shift)
+    assert A.shape == (unknown.sum(),) * 2
+    assert abs(A - A.T).max() < 1e-12
+    np.testing.assert_allclose(A.diagonal(), diag)
+    lmin = spla.eigsh(A, k=1, sigma=0, which="LM", return_eigenvectors=False)[0]
+    assert lmin > 0.5 * shift                     # the shift alone keeps a closed region regular
+    np.testing.assert_array_equal(ghost, 0.0)
+
+
+@pytest.mark.parametrize("pc", ["none", "jacobi", "ilu", "amg"])
+def test_ppe_solvers_agree_with_a_direct_solve(pc):
+    pos, kind, unknown, start, idx, re, wk = _blob_problem(False)
+    A, urows, diag, _ = assemble_ppe(pos, kind, unknown, start, idx, re, wk, 0.0)
+    b = np.random.default_rng(0).normal(size=A.shape[0])
+    x_ref = spla.spsolve(A.tocsc(), b)
+    res = solve_ppe(A, diag, b, np.zeros_like(b), tol=1e-10, maxiter=2000, preconditioner=pc)
+    assert res.converged and res.residual < 1e-9
+    np.testing.assert_allclose(res.x, x_ref, rtol=1e-5, atol=1e-8 * np.abs(x_ref).max())
+    warm = solve_ppe(A, diag, b, x_ref * (1 + 1e-6), tol=1e-8, maxiter=2000, preconditioner=pc)
+    assert warm.iters < res.iters or res.iters <= 2   # a warm start saves iterations (AMG: 1 already)
+
+
+def test_ppe_with_no_unknown_and_a_zero_right_hand_side():
+    import scipy.sparse as sp
+    r = solve_ppe(sp.csr_matrix((0, 0)), np.zeros(0), np.zeros(0), np.zeros(0), tol=1e-6, maxiter=10,
+                  preconditioner="jacobi")
+    assert r.converged and r.iters == 0 and len(r.x) == 0
