@@ -213,6 +213,46 @@ class SolverConfig(Config):
 
     Case configurations extend this class with their geometry, so that every
     name is set the same way (``--set NAME=VALUE`` or a TOML file).
+
+    Defaults chosen by validation (``tests/test_mps.py``; a 20 x 20 tank at
+    rest for 2 s and dam breaks at a/d = 10 and 20 against Martin and Moyce):
+
+    - ``weight = "wendland"`` (Wendland 1995, finite at r = 0) for every
+      solver kernel: with the paper's singular weight ``re/r - 1`` every
+      gradient model tried let a tank at rest blow up within 0.5-2 s. The
+      classifier keeps the paper's weight (:mod:`sim.classify`).
+    - ``gradient = "corrected"`` (renormalised gradient, exact for linear
+      fields): the standard form with the minimum-pressure shift
+      (Koshizuka and Oka 1996) pumps energy into a tank at rest even with
+      the exact hydrostatic pressure imposed; the corrected one leaves the
+      lattice tank at rest (KE 5e-10 J/kg) with ``p`` within 0.01 % of
+      ``rho g (H - y)``. ``standard`` and ``cmps`` stay available.
+    - ``wall_pressure = "mirror"``: walls carry the ghost pressure
+      ``p_i + rho g . r_ij`` (a Neumann condition) and, where water is
+      thrown at them, their extrapolated pressure; with walls as PPE
+      unknowns (``ppe``, the textbook form) the discrete wall rows are not
+      consistent with hydrostatics and the tank blew up.
+    - ``ppe_source = "mixed"``, ``ppe_gamma = 0.01`` (Tanaka and Masunaga
+      2010): ``standard`` (density only) blows up with the consistent
+      gradient, ``higher_order`` gives 38 % hydrostatic error; larger gamma
+      (0.05, 0.2) made the tank unstable sooner.
+    - ``collision_dist = 0.8`` (not Koshizuka's 0.5): the consistent
+      gradient has no repulsive part, so approaching pairs must be stopped
+      earlier; at 0.5 a dam break at Courant 0.3-0.5 blew up, at 0.8 it runs.
+    - ``repulsion_dist = 0.9``, ``repulsion = 0.2``: pairs closer than 0.9 d
+      are pushed apart (0.2 of the deficit per step); without it water
+      entered the floor of a dam break.
+    - ``beta = 0.97``, ``asym = 0.2``, ``beta_min = 0.8``, ``iso_neighbours
+      = 1``: a flat surface one particle thick, no interior particle
+      flagged (margins measured in ``tests/test_classify.py``).
+    - ``preconditioner = "jacobi"``, ``re_lap = 4.0``, ``ppe_tol = 1e-6``:
+      the dam-break front and the hydrostatic pressure are the same with
+      ``re_lap = 2.1`` or ``ppe_tol = 1e-4`` (both faster: see
+      ``benchmarks/bench_mps.py``); ILU and AMG need far fewer iterations
+      but their set-up costs more than they save at these sizes.
+    - ``ppe_alpha = 4.5e-10`` 1/Pa (water, Ikeda et al. 2001): keeps the
+      PPE positive definite for a closed region without changing the
+      pressure measurably.
     """
 
     d: float = param(0.01, "m", "particle diameter (lattice spacing l0)", min=0.0, min_exclusive=True)

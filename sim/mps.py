@@ -2,27 +2,43 @@
 
 One step (Koshizuka and Oka 1996), ``dt`` the step and ``D = 2``:
 
-1. neighbour list at ``r^n`` for ``re_lap d`` plus a skin (rebuilt when a
-   particle moves farther than half the skin during the step);
+1. neighbour list at ``r^n`` for ``re_lap d`` plus a skin, and its
+   restriction to ``re_n d`` plus the skin (rebuilt when a particle moves
+   farther than half the skin during the step);
 2. explicit part: ``u* = u^n + dt (nu <lap u>^n + g [+ sigma kappa delta / rho])``,
    ``r* = r^n + dt u*`` (fluid); walls and dummies move with their prescribed
    ``vel``, which is never changed;
-3. collision model (optional, Koshizuka's, restitution ``restitution``);
+3. collision model (Koshizuka's, restitution ``restitution``, at ``collision_dist d``);
 4. ``n*`` at ``r*``; Dirichlet particles (``p = 0``): fluid labelled surface
-   or isolated by the classifier rules at ``r*``, and walls exposed to air
-   by the same density/asymmetry test;
-5. PPE (:mod:`sim.kernels.ppe`) over fluid and walls, dummies excluded,
-   solved by CG warm-started from ``state.p``; negative pressures are set to 0;
-6. ``u^{n+1} = u* - dt/rho <grad p>``, ``r^{n+1} = r* - dt^2/rho <grad p>``;
+   or isolated by the shared classifier at ``r*``;
+5. PPE (:mod:`sim.kernels.ppe`) over the fluid (``mirror`` walls: ghost
+   pressures ``p_i + rho g . r_ij``, a Neumann condition) or over fluid and
+   walls (``ppe`` walls), dummies excluded, by CG warm-started from
+   ``state.p``; negative pressures are set to 0. With ``mirror`` walls the
+   source sees the walls in the frame that falls with gravity over the step
+   (``r_w + g dt^2``, ``u_w + g dt``): the ghosts already carry the
+   hydrostatic reaction;
+6. ``u^{n+1} = u* - dt/rho <grad p>``, ``r^{n+1} = r* - dt^2/rho <grad p>``
+   (gradient model ``gradient``), then the pair repulsion below
+   ``repulsion_dist d``;
 7. classification at ``r^{n+1}`` and the isolation bookkeeping, ``state.n``,
-   ``state.p``, ``state.label``, ``state.t += dt``, ``state.step += 1``.
+   ``state.p`` (walls: extrapolated from their fluid neighbours),
+   ``state.label``, ``state.t += dt``, ``state.step += 1``.
 
 Negative pressures are clipped to 0 after the solve (Koshizuka and Oka
 1996): a negative pressure in MPS is almost always the free-surface deficit
-of ``n`` rather than tension, and with CMPS it would make the pair forces
-attractive (tensile instability). The scheme keeps no per-particle arrays
-between steps: everything lives in the state, so the time loop may remove
-particles between steps.
+of ``n`` rather than tension (measured: allowing them changed nothing in
+the validation runs). The scheme keeps no per-particle arrays between
+steps: everything lives in the state, so the time loop may remove particles
+between steps. Kernels run on one thread below ``PARALLEL_MIN_PARTICLES``
+particles (thread start-up costs more than it saves there, and far more on a
+loaded machine), otherwise on ``cfg.threads`` (0: all).
+
+Known limits (measured, see the report of ``tests/test_mps.py`` and
+``benchmarks/bench_mps.py``): a tank started from a lattice stays at rest,
+one started from positions disordered by 0.05 d or more slowly gains
+kinetic energy (1e-6 to 1e-5 J/kg over 1.5 s at 0.05 d; 1e-2 at 0.1 d); the
+dam-break front runs 10-20 % ahead of Martin and Moyce.
 
 References
 ----------
@@ -119,7 +135,25 @@ class MPSScheme:
 
     # ------------------------------------------------------------------ the step
     def step(self, state: ParticleState, dt: float) -> dict:
-        """Advance ``state`` in place by one step of at most ``dt`` (see :meth:`_step`)."""
+        """Advance ``state`` in place by one step of at most ``dt``.
+
+        A ``dt`` above :meth:`stable_dt` is reduced to it; the step taken is
+        ``info["dt"]``.
+
+        Returns
+        -------
+        info : dict with ``dt`` (s), ``ppe_iters`` (CG iterations, summed
+            over the passes), ``ppe_converged``, ``ppe_residual``,
+            ``ppe_unknowns``, ``collisions``, ``repulsions``, ``rebuilds``,
+            ``threads`` and the timings (s) ``neighbours``, ``explicit``,
+            ``assemble``, ``solve``, ``correct`` (gradient, update and
+            classification), ``classify`` (part of ``correct``), ``total``.
+
+        Raises
+        ------
+        DivergenceError : NaN or infinity in the state, before or after the
+            step, or a PPE solve that failed badly.
+        """
         threads = self._threads(state.N)
         before = numba.get_num_threads()
         if threads != before:
@@ -140,23 +174,7 @@ class MPSScheme:
         return most if self.cfg.threads <= 0 else min(self.cfg.threads, most)
 
     def _step(self, state: ParticleState, dt: float) -> dict:
-        """Advance ``state`` in place by one step of at most ``dt``.
-
-        A ``dt`` above :meth:`stable_dt` is reduced to it; the step taken is
-        ``info["dt"]``.
-
-        Returns
-        -------
-        info : dict with ``dt`` (s), ``ppe_iters``, ``ppe_converged``,
-            ``ppe_residual``, ``ppe_unknowns``, ``collisions``,
-            ``rebuilds``, ``threads`` and the timings (s) ``neighbours``, ``explicit``,
-            ``assemble``, ``solve``, ``correct``, ``total``.
-
-        Raises
-        ------
-        DivergenceError : NaN or infinity in the state, before or after the
-            step, or a PPE solve that failed badly.
-        """
+        """One step of at most ``dt`` on the current thread count (:meth:`step`)."""
         cfg = self.cfg
         t_begin = time.perf_counter()
         if not state.is_finite():

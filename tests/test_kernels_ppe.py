@@ -177,3 +177,23 @@ def test_ppe_with_no_unknown_and_a_zero_right_hand_side():
     r = solve_ppe(sp.csr_matrix((0, 0)), np.zeros(0), np.zeros(0), np.zeros(0), tol=1e-6, maxiter=10,
                   preconditioner="jacobi")
     assert r.converged and r.iters == 0 and len(r.x) == 0
+
+
+def test_cmps_conserves_momentum_and_is_exact_for_a_linear_field_on_the_lattice():
+    d, re = 0.01, 2.1
+    wk = weight_code("wendland")
+    rng = np.random.default_rng(2)
+    pos = lattice(0, 0.15, 0, 0.15, d)
+    kind = np.zeros(len(pos), np.int8)
+    rows = np.ones(len(pos), bool)
+    n0, _ = reference_values(d, re, wk)
+    start, idx = build_neighbours(pos, re * d)
+    p = 500.0 + 2000.0 * pos[:, 0] + 4000.0 * pos[:, 1]
+    g = ops.pressure_gradient(p, p.copy(), pos, kind, start, idx, re * d, wk, 2.0 / n0, rows, True)
+    inner = np.all(np.abs(pos - 0.075) < 0.075 - 3 * d, axis=1)
+    np.testing.assert_allclose(g[inner], np.tile([2000.0, 4000.0], (inner.sum(), 1)), rtol=1e-9)
+    disordered = pos + rng.uniform(-0.2, 0.2, pos.shape) * d
+    start, idx = build_neighbours(disordered, re * d)
+    q = rng.random(len(pos)) * 1000.0
+    g = ops.pressure_gradient(q, q.copy(), disordered, kind, start, idx, re * d, wk, 2.0 / n0, rows, True)
+    assert np.abs(g.sum(axis=0)).max() < 1e-9 * np.abs(g).sum()      # total pressure force zero

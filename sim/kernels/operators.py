@@ -14,9 +14,17 @@ Models (Koshizuka and Oka 1996 unless stated):
 - gradient (2): ``<grad p>_i = D / n0 sum_j (p_j - p^_i) r_ij / r^2 w_ij``,
   ``p^_i`` the minimum pressure of ``i`` and its neighbours (stability:
   every pair force is repulsive);
-- CMPS gradient (Khayyer and Gotoh 2008):
-  ``D / n0 sum_j ((p_i + p_j) - (p^_i + p^_j)) r_ij / r^2 w_ij``, whose pair
-  terms are antisymmetric so that the pressure forces conserve momentum;
+- CMPS gradient (after Khayyer and Gotoh 2008): antisymmetric pair terms
+  ``D / n0 sum_j (p_i + p_j) r_ij / r^2 w_ij`` between fluid particles, so
+  that the pressure forces conserve momentum. The published form subtracts
+  ``p^_i + p^_j``; with ``p^`` each particle's neighbourhood minimum that
+  pair term is the same constant ``2 G re`` on both sides of a particle in a
+  linear field ``p = G . r`` and the gradient of a hydrostatic field comes
+  out as zero on a regular lattice (checked numerically), so the background
+  is not subtracted here (pressures are clipped non-negative, so every pair
+  force is repulsive);
+- corrected gradient (:func:`corrected_gradient`): the renormalised,
+  first-order consistent form, the default;
 - divergence: ``<div u>_i = D / n0 sum_j (u_j - u_i) . r_ij / r^2 w_ij``;
 - material derivative of the number density, for the higher-order source
   (Khayyer and Gotoh 2009): ``Dn_i/Dt = sum_j w'(r) (r_ij . u_ij) / r``.
