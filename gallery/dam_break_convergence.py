@@ -35,7 +35,7 @@ def front_error(T: np.ndarray, Z: np.ndarray, window=T_WINDOW) -> float:
     """Mean relative error of Z(T) against Martin and Moyce over ``window``."""
     from sim.cases.dam_break import MARTIN_MOYCE
 
-    Zexp, Texp = MARTIN_MOYCE[:, 0], MARTIN_MOYCE[:, 1]
+    Texp, Zexp = MARTIN_MOYCE[:, 0], MARTIN_MOYCE[:, 1]   # rows (T, Z)
     sel = (Texp >= window[0]) & (Texp <= window[1])
     Zsim = np.interp(Texp[sel], T, Z)
     return float(np.mean(np.abs(Zsim - Zexp[sel]) / Zexp[sel]))

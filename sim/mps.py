@@ -179,7 +179,15 @@ class MPSScheme:
         t_begin = time.perf_counter()
         if not state.is_finite():
             raise DivergenceError(state.step, state.t, "the particle state holds NaN or infinite values")
-        dt = float(min(dt, self.stable_dt(state)))
+        h = self.stable_dt(state)
+        dt = float(min(dt, h))
+        # the density term of the source relaxes the density error over the
+        # stable step h, whatever step is taken: at rest its share of the
+        # pressure is then the same for every dt (a shorter step that lands on
+        # an output time does not upset the hydrostatic balance), and a sliver
+        # of a step does not correct the whole error at once (which would give
+        # the particles a velocity ~ density error * d / dt)
+        dt_density = h
         if not dt > 0:
             raise DivergenceError(state.step, state.t, f"the time step {dt} is not positive")
         info = {"dt": dt, "rebuilds": 0}
@@ -256,10 +264,10 @@ class MPSScheme:
             wall_air = (kind == WALL) & (((n_cls < cp.beta * self.n0) & (asym > cp.asym))
                                          | (n_cls < cp.beta_min * self.n0))
             unknown = fluid_unknown | ((kind == WALL) & ~wall_air)
-        src = self._source(n_star=n_star, n0=self.n0_k, rho=rho, dt=dt, gamma=cfg.ppe_gamma, vel=u_src,
+        src = self._source(n_star=n_star, n0=self.n0_k, rho=rho, dt=dt, dt_density=dt_density, gamma=cfg.ppe_gamma, vel=u_src,
                            pos=r_src, start=nbs[0], idx=nbs[1], re=re_n, wk=self.wk, rows=unknown)
         scale = self.lam_lap * self.n0_lap / (2.0 * DIM)
-        shift = scale * rho * cfg.ppe_alpha / dt**2
+        shift = scale * rho * cfg.ppe_alpha / dt_density**2
         rhs_src = -scale * src
         info["assemble"] = time.perf_counter() - t
         info["solve"] = 0.0

@@ -5,11 +5,13 @@ every output time ``k * output_dt``, writes a frame there (``sim.io``), then a
 checkpoint, so that a run killed at any moment resumes (``--resume``) from its
 last checkpoint and reproduces the uninterrupted run step for step.
 
-Each step: ``dt = min(scheme.stable_dt(state), t_next_output - t)``, one MPS
-step, a finiteness check (a NaN or infinity stops the run with a
-:class:`~sim.errors.DivergenceError` naming the step, the time and the field,
-after writing the last good state to ``last_good.npz``), then fluid particles
-outside the case's ``domain`` are removed and counted.
+Each step: ``dt = step_toward(scheme.stable_dt(state), t_next_output - t)``
+(the stable step, the rest when it fits, half the rest when two steps do, so
+that no step is shorter than half the stable one), one MPS step, a
+finiteness check (a NaN or infinity stops the run with a
+:class:`~sim.errors.DivergenceError` naming the step, the time and the
+field, after writing the last good state to ``last_good.npz``), then fluid
+particles outside the case's ``domain`` are removed and counted.
 """
 
 from __future__ import annotations
@@ -28,6 +30,20 @@ from .errors import DivergenceError, UserError
 from .state import FLUID, ParticleState
 
 CHECKPOINT = "checkpoint.npz"
+
+
+def step_toward(h: float, remaining: float) -> float:
+    """The next step toward a target ``remaining`` seconds away, ``h`` the stable step.
+
+    ``remaining`` when it fits in one step, half of it when it fits in two, else
+    ``h``: the target is reached exactly and no step is shorter than ``h / 2``
+    (a sliver of a step would make the semi-implicit pressure step stiff).
+    """
+    if remaining <= h:
+        return remaining
+    if remaining <= 2.0 * h:
+        return 0.5 * remaining
+    return h
 LAST_GOOD = "last_good.npz"
 
 
@@ -184,7 +200,7 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
             if max_steps is not None and steps_here >= max_steps:
                 break
             t_target = min(t_next, t_end)
-            dt = min(scheme.stable_dt(state), t_target - state.t)
+            dt = step_toward(scheme.stable_dt(state), t_target - state.t)
             if not dt > 0 or not np.isfinite(dt):
                 raise DivergenceError(state.step, state.t, f"the time step became {dt!r}")
             before = state.copy()

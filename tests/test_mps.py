@@ -31,6 +31,7 @@ from sim.cases.base import assemble, lattice, tank_walls
 from sim.config import SolverConfig
 from sim.errors import DivergenceError, UserError
 from sim.mps import MPSScheme
+from sim.simulation import step_toward
 from sim.state import BULK, FLUID, ISOLATED, SURFACE
 
 D = 0.01
@@ -46,7 +47,7 @@ def _run(scheme, s, t_end, every=None):
     infos = []
     f = s.kind == FLUID
     while s.t < t_end - 1e-12:
-        info = scheme.step(s, min(scheme.stable_dt(s), t_end - s.t))
+        info = scheme.step(s, step_toward(scheme.stable_dt(s), t_end - s.t))
         infos.append(info)
         ke.append(0.5 * float((s.vel[f] ** 2).sum(axis=1).mean()))
     return np.array(ke), infos
@@ -88,7 +89,7 @@ def test_dam_break_front_against_martin_moyce():
     Z = []
     for T, _ in MARTIN_MOYCE_TZ:
         while s.t < T * ts - 1e-12:
-            scheme.step(s, min(scheme.stable_dt(s), T * ts - s.t))
+            scheme.step(s, step_toward(scheme.stable_dt(s), T * ts - s.t))
         f = (s.kind == FLUID) & (s.label != ISOLATED)
         Z.append((s.pos[f, 0].max() + d / 2) / a)
     Z = np.array(Z)
@@ -193,3 +194,46 @@ def test_walls_keep_their_prescribed_velocity_and_move_with_it():
         scheme.step(s, 1e-3)
     np.testing.assert_allclose(s.vel[w], np.tile([0.0, 0.02], (w.sum(), 1)), atol=0)
     np.testing.assert_allclose(s.pos[w] - p0, np.tile([0.0, 0.02 * s.t], (w.sum(), 1)), atol=1e-12)
+
+
+def test_a_shorter_step_keeps_the_tank_at_rest():
+    """Steps shorter than the stable one (those landing on output times) keep the balance.
+
+    The density term of the PPE source relaxes over the stable step, not the
+    step taken: with ``dt`` in it a half step put 15 % error on the pressure
+    and a thousandfold kinetic energy into a tank at rest.
+    """
+    cfg = SolverConfig(d=D)
+    s = _tank()
+    scheme = MPSScheme(cfg, s)
+    f = s.kind == FLUID
+    for _ in range(300):
+        scheme.step(s, scheme.stable_dt(s))
+    h = scheme.stable_dt(s)
+    ke0 = 0.5 * float((s.vel[f] ** 2).sum(axis=1).mean())
+    surf, bulk = f & (s.label == SURFACE), f & (s.label == BULK)
+    p_ref = cfg.rho * cfg.g * (s.pos[surf, 1].mean() - s.pos[bulk, 1])
+    for dt in (0.5 * h, 0.25 * h, h, 0.5 * h):
+        info = scheme.step(s, dt)
+        assert info["dt"] == dt
+        ke = 0.5 * float((s.vel[f] ** 2).sum(axis=1).mean())
+        assert ke < 1.5 * ke0, (dt, ke, ke0)
+        assert abs((s.p[bulk] - p_ref).mean()) < 0.005 * p_ref.mean()
+    # a sliver of a step (the time loop never takes one: sim.simulation.step_toward)
+    # leaves a meaningless pressure, but no kick: before, the next step had 1e-5 J/kg
+    for dt in (1e-6 * h, h, h):
+        scheme.step(s, dt)
+    assert 0.5 * float((s.vel[f] ** 2).sum(axis=1).mean()) < 1e-8
+
+
+def test_step_toward_lands_on_the_target_without_slivers():
+    h = 1e-3
+    for remaining in (5e-4, 1e-3, 1.2e-3, 2e-3, 2.0001e-3, 7.3e-3):
+        t, steps = 0.0, []
+        while remaining - t > 0:
+            dt = step_toward(h, remaining - t)
+            steps.append(dt)
+            t += dt
+        assert t == pytest.approx(remaining, abs=1e-15)
+        assert min(steps) >= 0.5 * h or len(steps) == 1
+        assert max(steps) <= h

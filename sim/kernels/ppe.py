@@ -59,23 +59,29 @@ from .operators import density_rate, divergence
 from .weights import weight
 
 # --------------------------------------------------------------------------- sources
+# ``dt_density`` (default ``dt``) replaces ``dt`` in the density term: the scheme
+# passes its stable step, so that the density term's share of the pressure does
+# not depend on the step taken (a short step that lands on an output time).
 
 
-def source_standard(*, n_star, n0, rho, dt, **_):
+def source_standard(*, n_star, n0, rho, dt, dt_density=None, **_):
     """``rho / dt^2 (n0 - n*) / n0`` (Koshizuka and Oka 1996)."""
+    dt = dt if dt_density is None else dt_density
     return rho / dt**2 * (n0 - n_star) / n0
 
 
-def source_mixed(*, n_star, n0, rho, dt, gamma, vel, pos, start, idx, re, wk, rows, **_):
+def source_mixed(*, n_star, n0, rho, dt, gamma, dt_density=None, vel, pos, start, idx, re, wk, rows, **_):
     """``rho / dt div(u*) + gamma rho / dt^2 (n0 - n*) / n0`` (Tanaka and Masunaga 2010)."""
     div = divergence(vel, pos, start, idx, re, wk, 2.0 / n0, rows)
-    return rho / dt * div + gamma * rho / dt**2 * (n0 - n_star) / n0
+    dtn = dt if dt_density is None else dt_density
+    return rho / dt * div + gamma * rho / dtn**2 * (n0 - n_star) / n0
 
 
-def source_higher_order(*, n_star, n0, rho, dt, gamma, vel, pos, start, idx, re, wk, rows, **_):
+def source_higher_order(*, n_star, n0, rho, dt, gamma, dt_density=None, vel, pos, start, idx, re, wk, rows, **_):
     """``-rho / (n0 dt) Dn/Dt + gamma rho / dt^2 (n0 - n*) / n0`` (Khayyer and Gotoh 2009, 2011)."""
     dndt = density_rate(vel, pos, start, idx, re, wk, rows)
-    return -rho / (n0 * dt) * dndt + gamma * rho / dt**2 * (n0 - n_star) / n0
+    dtn = dt if dt_density is None else dt_density
+    return -rho / (n0 * dt) * dndt + gamma * rho / dtn**2 * (n0 - n_star) / n0
 
 
 SOURCES = {"standard": source_standard, "mixed": source_mixed, "higher_order": source_higher_order}
