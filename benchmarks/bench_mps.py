@@ -100,7 +100,7 @@ def main(argv=None):
     n = sizes[-1] if args.quick else sizes[1]
     print(f"\nPPE at a/d = {n} (CG iterations per step, solve time per step)")
     variants = [("warm start, jacobi", {}), ("cold start, jacobi", {"warm_start": False})]
-    for pc in ("none", "jacobi", "ilu", "amg"):
+    for pc in ("auto", "none", "jacobi", "ilu", "amg"):
         variants.append((f"preconditioner {pc}", {"preconditioner": pc}))
     variants += [("re_lap 2.1", {"re_lap": 2.1}), ("re_lap 4.0", {"re_lap": 4.0}),
                  ("ppe_tol 1e-4", {"ppe_tol": 1e-4})]

@@ -245,11 +245,17 @@ class SolverConfig(Config):
     - ``beta = 0.97``, ``asym = 0.2``, ``beta_min = 0.8``, ``iso_neighbours
       = 1``: a flat surface one particle thick, no interior particle
       flagged (margins measured in ``tests/test_classify.py``).
-    - ``preconditioner = "jacobi"``, ``re_lap = 4.0``, ``ppe_tol = 1e-6``:
-      the dam-break front and the hydrostatic pressure are the same with
-      ``re_lap = 2.1`` or ``ppe_tol = 1e-4`` (both faster: see
-      ``benchmarks/bench_mps.py``); ILU and AMG need far fewer iterations
-      but their set-up costs more than they save at these sizes.
+    - ``re_lap = 2.1`` (the Laplacian on the same 2.1 d as the density):
+      the dam-break front at a/d = 10-30 is within 1-2 points of the one
+      with ``re_lap = 4.0`` and the tank at rest keeps within 0.05 % of
+      ``rho g (H - y)``, at a third of the neighbours, so the step costs
+      about half (``benchmarks/bench_mps.py``).
+    - ``preconditioner = "auto"``: Jacobi below ``AMG_MIN_UNKNOWNS`` PPE
+      unknowns, classical AMG above; CG with Jacobi needs iterations growing
+      as sqrt(N) (200, 400, 800 at 5k, 20k, 80k particles) while AMG stays at
+      about 6, and its set-up pays off from about 50k unknowns. ILU needs
+      ~10 iterations but its factorisation costs ten times the whole solve.
+    - ``ppe_tol = 1e-6`` (relative residual).
     - ``ppe_alpha = 4.5e-10`` 1/Pa (water, Ikeda et al. 2001): keeps the
       PPE positive definite for a closed region without changing the
       pressure measurably.
@@ -265,7 +271,7 @@ class SolverConfig(Config):
     g: float = param(9.81, "m/s^2", "gravitational acceleration (pointing -y)", min=0.0)
     sigma: float = param(0.0, "N/m", "surface tension coefficient (0: not computed)", min=0.0)
     re_n: float = param(2.1, "d", "radius of number density and gradient, in d", min=1.0)
-    re_lap: float = param(4.0, "d", "radius of the Laplacian, in d", min=1.0)
+    re_lap: float = param(2.1, "d", "radius of the Laplacian, in d", min=1.0)
     beta: float = param(0.97, "", "free surface when n < beta n0", min=0.0, max=1.0)
     asym: float = param(0.2, "", "surface also needs |sum w r_ij| / (l0 sum w) above this", min=0.0)
     iso_neighbours: int = param(1, "", "isolated when at most this many fluid neighbours within re_n", min=0)
@@ -274,7 +280,8 @@ class SolverConfig(Config):
     gradient: str = param("corrected", "", "pressure gradient model", choices=("standard", "corrected", "cmps"))
     ppe_tol: float = param(1e-6, "", "relative residual of the PPE solve", min=0.0, min_exclusive=True)
     ppe_maxiter: int = param(1000, "", "iteration cap of the PPE solve", min=1)
-    preconditioner: str = param("jacobi", "", "PPE preconditioner", choices=("none", "jacobi", "ilu", "amg"))
+    preconditioner: str = param("auto", "", "PPE preconditioner (auto: jacobi, amg above 50k unknowns)",
+                                choices=("auto", "none", "jacobi", "ilu", "amg"))
     beta_min: float = param(0.8, "", "surface whatever the asymmetry when n < beta_min n0", min=0.0, max=1.0)
     weight: str = param("wendland", "", "weight function", choices=("standard", "wendland"))
     ppe_alpha: float = param(4.5e-10, "1/Pa", "compressibility in the PPE (Ikeda et al. 2001)", min=0.0)

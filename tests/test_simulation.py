@@ -121,3 +121,16 @@ def test_resume_reproduces_uninterrupted_run(tmp_path):
     for k in ("pos", "vel", "p", "label", "id"):
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
     assert [r["t"] for r in io.read_log(tmp_path / "part")] == [r["t"] for r in full.log]
+
+
+def test_front_error_measure_is_zero_on_the_experiment_and_scales():
+    import importlib.util
+    import pathlib
+    from sim.cases.dam_break import MARTIN_MOYCE
+    spec = importlib.util.spec_from_file_location(
+        "dbc", pathlib.Path(__file__).resolve().parents[1] / "gallery" / "dam_break_convergence.py")
+    dbc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(dbc)
+    T, Z = MARTIN_MOYCE[:, 0], MARTIN_MOYCE[:, 1]
+    assert dbc.front_error(T, Z) < 1e-12
+    assert dbc.front_error(T, 1.1 * Z) == pytest.approx(0.1, rel=1e-9)

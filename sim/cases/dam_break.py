@@ -26,7 +26,7 @@ from ..config import SolverConfig, param
 from ..state import FLUID, ISOLATED
 from .base import CaseSetup, assemble, lattice, tank_walls
 
-#: Martin and Moyce (1952), column height 2a: (Z = x/a, T = t sqrt(2g/a))
+#: Martin and Moyce (1952), column height 2a: rows (T = t sqrt(2g/a), Z = x/a)
 MARTIN_MOYCE = np.array([
     (0.41, 1.11), (0.84, 1.22), (1.19, 1.44), (1.43, 1.67), (1.63, 1.89),
     (1.83, 2.11), (1.98, 2.33), (2.20, 2.56), (2.32, 2.78), (2.51, 3.00),

@@ -219,6 +219,11 @@ class SolveResult:
     residual: float
 
 
+#: from this many unknowns on, ``auto`` preconditions CG with AMG (its set-up
+#: pays off: CG-Jacobi iterations grow as sqrt(N), AMG's stay at about 6)
+AMG_MIN_UNKNOWNS = 50_000
+
+
 def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str) -> SolveResult:
     """Solve ``A x = b`` by preconditioned conjugate gradients (scipy), warm-started at ``x0``.
 
@@ -228,9 +233,10 @@ def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str) 
     b : right-hand side.  x0 : initial guess (the previous pressure).
     tol : relative residual ``|b - A x| / |b|`` to reach (``rtol`` of scipy).
     maxiter : iteration cap.
-    preconditioner : ``none``, ``jacobi`` (symmetric diagonal scaling),
+    preconditioner : ``auto`` (``jacobi`` below :data:`AMG_MIN_UNKNOWNS`
+        unknowns, ``amg`` above), ``none``, ``jacobi`` (symmetric diagonal scaling),
         ``ilu`` (``scipy.sparse.linalg.spilu``, drop tolerance 1e-4) or
-        ``amg`` (pyamg smoothed aggregation, one V-cycle per application).
+        ``amg`` (pyamg classical Ruge-Stueben AMG, one V-cycle per application).
 
     Returns
     -------
@@ -243,6 +249,8 @@ def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str) 
     bnorm = float(np.linalg.norm(b))
     if bnorm == 0.0:
         return SolveResult(np.zeros(M), 0, True, 0.0)
+    if preconditioner == "auto":
+        preconditioner = "amg" if M >= AMG_MIN_UNKNOWNS else "jacobi"
     iters = [0]
 
     def count(_):
@@ -262,7 +270,10 @@ def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str) 
         elif preconditioner == "amg":
             import pyamg
 
-            ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500)
+            # classical (Ruge-Stueben) AMG: the PPE matrix is an M-matrix; at 20k
+            # unknowns its set-up plus solve took half the time of smoothed
+            # aggregation (benchmarks/bench_mps.py)
+            ml = pyamg.ruge_stuben_solver(A, max_coarse=500)
             Mop = ml.aspreconditioner(cycle="V")
         elif preconditioner != "none":
             raise ValueError(f"unknown preconditioner '{preconditioner}'")
