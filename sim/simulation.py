@@ -17,6 +17,7 @@ particles outside the case's ``domain`` are removed and counted.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -193,7 +194,8 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=round(t_end, 9), initial=round(state.t, 9), unit="s", unit_scale=False,
-                   desc=f"{case}", bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
+                   desc=f"{case}", mininterval=0.5 if sys.stderr.isatty() else 30.0,
+                   bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
     dt = 0.0
     try:
         while state.t < t_end - 1e-12 * max(1.0, t_end):
@@ -230,8 +232,7 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
                 steps_since = 0
                 t_next = writer.index * out_dt
             if bar is not None:
-                bar.n = round(state.t, 9)
-                bar.refresh()
+                bar.update(round(state.t - bar.n, 9))   # redrawn at most every mininterval
     finally:
         if bar is not None:
             bar.close()
