@@ -23,6 +23,7 @@ id             int64       (N,)     particle id, the same in every frame
 pos            float64     (N, 2)   position (m), x horizontal, y up
 vel            float64     (N, 2)   velocity (m/s)
 p              float64     (N,)     pressure (Pa)
+p_ppe          float64     (N,)     pressure solve before clipping (Pa): warm start
 n              float64     (N,)     particle number density (dimensionless)
 kind           int8        (N,)     0 fluid, 1 wall, 2 dummy
 label          int8        (N,)     0 bulk, 1 surface, 2 isolated, -1 non-fluid

@@ -14,8 +14,8 @@ One step (Koshizuka and Oka 1996), ``dt`` the step and ``D = 2``:
 5. PPE (:mod:`sim.kernels.ppe`) over the fluid (``mirror`` walls: ghost
    pressures ``p_i + rho g . r_ij``, a Neumann condition) or over fluid and
    walls (``ppe`` walls), dummies excluded, by CG warm-started from
-   ``state.p``; negative pressures are set to 0. With ``mirror`` walls the
-   source sees the walls in the frame that falls with gravity over the step
+   ``state.p_ppe`` (the last solve before clipping); negative pressures are
+   set to 0. With ``mirror`` walls the source sees the walls in the frame that falls with gravity over the step
    (``r_w + g dt^2``, ``u_w + g dt``): the ghosts already carry the
    hydrostatic reaction;
 6. ``u^{n+1} = u* - dt/rho <grad p>``, ``r^{n+1} = r* - dt^2/rho <grad p>``
@@ -278,7 +278,8 @@ class MPSScheme:
         passes = 1
         if mirror and not np.any(state.p[fluid]):
             passes = 1 + FRESH_START_WALL_PASSES
-        for _ in range(passes):
+        for k_pass in range(passes):
+            first = k_pass == 0
             t = time.perf_counter()
             A, urows, diag, ghost = assemble_ppe(r_star, kind, unknown, nb[0], nb[1], re_lap, self.wk, shift,
                                                  mirror=mirror, rho=rho, g=gvec, p_old=p_known)
@@ -287,7 +288,9 @@ class MPSScheme:
 
             # 5. solve
             t = time.perf_counter()
-            x0 = p_known[urows] if cfg.warm_start else np.zeros(len(urows))
+            # warm start: the previous solve before clipping (a clipped start puts the
+            # residual of the few strongly negative rows back: 0.9 of |b| against 0.02)
+            x0 = (state.p_ppe if first else p_known)[urows] if cfg.warm_start else np.zeros(len(urows))
             res = solve_ppe(A, diag, b, x0, tol=cfg.ppe_tol, maxiter=cfg.ppe_maxiter,
                             preconditioner=cfg.preconditioner)
             info["ppe_iters"] += res.iters
@@ -297,6 +300,7 @@ class MPSScheme:
                                       f"{res.iters} iterations)")
             p = np.zeros(N)
             p[urows] = res.x
+            p_solved = res.x
             if cfg.clip_negative_pressure:
                 np.maximum(p, 0.0, out=p)
             p_known = p
@@ -329,6 +333,9 @@ class MPSScheme:
         state.pos = pos1
         state.vel = vel1
         state.p = p
+        p_ppe = p.copy()
+        p_ppe[urows] = p_solved
+        state.p_ppe = p_ppe
         state.t += dt
         state.step += 1
         info["correct"] = time.perf_counter() - t

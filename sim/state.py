@@ -31,6 +31,7 @@ PER_PARTICLE = {
     "pos": (np.float64, (2,)),
     "vel": (np.float64, (2,)),
     "p": (np.float64, ()),
+    "p_ppe": (np.float64, ()),
     "n": (np.float64, ()),
     "kind": (np.int8, ()),
     "label": (np.int8, ()),
@@ -48,6 +49,8 @@ class ParticleState:
     ----------
     pos, vel : (N, 2) float64, m and m/s.
     p : (N,) float64, Pa.  n : (N,) float64, particle number density.
+    p_ppe : (N,) float64, Pa: the last pressure solve before negative values
+        were clipped (the warm start of the next solve); ``p`` elsewhere.
     kind, label : (N,) int8 codes (module docstring).
     id : (N,) int64, stable over the run.
     iso_age, iso_t0 : (N,) float64 s;  iso_pos : (N, 2) float64 m.
@@ -60,6 +63,7 @@ class ParticleState:
     kind: np.ndarray
     d: float
     p: np.ndarray = None
+    p_ppe: np.ndarray = None
     n: np.ndarray = None
     label: np.ndarray = None
     id: np.ndarray = None
@@ -78,6 +82,8 @@ class ParticleState:
         self.kind = np.ascontiguousarray(self.kind, dtype=np.int8).reshape(N)
         if self.p is None:
             self.p = np.zeros(N)
+        if self.p_ppe is None:
+            self.p_ppe = np.array(self.p, dtype=np.float64, copy=True)
         if self.n is None:
             self.n = np.zeros(N)
         if self.label is None:
