@@ -3,8 +3,9 @@
 One step (Koshizuka and Oka 1996), ``dt`` the step and ``D = 2``:
 
 1. neighbour list at ``r^n`` for ``re_lap d`` plus a skin, and its
-   restriction to ``re_n d`` plus the skin (rebuilt when a particle moves
-   farther than half the skin during the step);
+   restriction to ``re_n d`` plus the skin, kept from earlier steps of the
+   same particles until a particle has moved half the skin (and rebuilt
+   within the step when one does; :meth:`MPSScheme.forget_neighbours`);
 2. explicit part: ``u* = u^n + dt (nu <lap u>^n + g [+ sigma kappa delta / rho])``,
    ``r* = r^n + dt u*`` (fluid); walls and dummies move with their prescribed
    ``vel``, which is never changed;
@@ -73,6 +74,9 @@ PPE_FAIL_RESIDUAL = 1e-2
 FRESH_START_WALL_PASSES = 3
 #: a mirror-wall ghost below -AIR_BAND rho g d (above the free surface) is air in the corrected gradient
 AIR_BAND = 0.5
+#: smallest skin of the neighbour lists (d); the lists of one step serve the next ones
+#: until a particle has moved half of it
+NEIGHBOUR_SKIN = 0.25
 #: fraction of the explicit-viscosity stability limit ``lambda / (2 D nu)`` used by stable_dt
 VISCOUS_SAFETY = 0.5
 
@@ -110,6 +114,7 @@ class MPSScheme:
         self.n0_lap, self.lam_lap = reference_values(cfg.d, cfg.re_lap, self.wk)
         self._source = SOURCES[cfg.ppe_source]
         self._re_max = max(cfg.re_n, cfg.re_lap) * cfg.d
+        self._nb_cache = None
         if state.N:
             self._classify_end(state, None)
 
@@ -203,10 +208,19 @@ class MPSScheme:
         # 1. neighbours with a skin
         t = time.perf_counter()
         vmax = float(np.sqrt((vel0 * vel0).sum(axis=1).max())) if N else 0.0
-        skin = max(0.25 * d, 3.0 * dt * (vmax + cfg.g * dt))
-        nb = build_neighbours(pos0, self._re_max + skin, active)
-        nb_pos = pos0
-        nbs = self._small_list(pos0, nb, re_n + skin)
+        reach = dt * (vmax + cfg.g * dt)          # how far a particle may move this step
+        skin = max(NEIGHBOUR_SKIN * d, 3.0 * reach)
+        cache = self._nb_cache
+        self._nb_cache = None
+        if (cache is not None and len(cache[2]) == N and cache[3] >= skin
+                and np.array_equal(cache[4], state.id)
+                and 2.0 * (ops.max_displacement(pos0, cache[2], np.ones(N, np.bool_)) + 2.0 * reach) <= cache[3]):
+            nb, nbs, nb_pos, skin = cache[:4]       # the lists of an earlier step still hold
+        else:
+            nb = build_neighbours(pos0, self._re_max + skin, active)
+            nb_pos = pos0.copy()
+            nbs = self._small_list(pos0, nb, re_n + skin)
+            info["rebuilds"] += 1
         info["neighbours"] = time.perf_counter() - t
 
         # 2. explicit: viscosity, gravity, surface tension
@@ -232,7 +246,7 @@ class MPSScheme:
         t = time.perf_counter()
         if 2.0 * ops.max_displacement(r_star, nb_pos, np.ones(N, np.bool_)) > skin:
             nb = build_neighbours(r_star, self._re_max + skin, active)
-            nb_pos = r_star
+            nb_pos = r_star.copy()
             nbs = self._small_list(r_star, nb, re_n + skin)
             info["rebuilds"] += 1
         info["neighbours"] += time.perf_counter() - t
@@ -345,6 +359,8 @@ class MPSScheme:
         if 2.0 * ops.max_displacement(pos1, nb_pos, np.ones(N, np.bool_)) > skin:
             nbs = None
             info["rebuilds"] += 1
+        else:
+            self._nb_cache = (nb, nbs, nb_pos, skin, state.id.copy())
         self._classify_end(state, nbs)
         info["classify"] = time.perf_counter() - t
         info["correct"] += info["classify"]
@@ -353,6 +369,15 @@ class MPSScheme:
             raise DivergenceError(state.step, state.t, "NaN or infinite values appeared during the step")
         info["total"] = time.perf_counter() - t_begin
         return info
+
+    def forget_neighbours(self) -> None:
+        """Drop the neighbour lists kept from the last step (the next step builds its own).
+
+        The time loop calls it after every checkpoint, so that a run resumed
+        from a checkpoint builds its lists at the same steps, and sums its
+        neighbours in the same order, as the uninterrupted run.
+        """
+        self._nb_cache = None
 
     # ------------------------------------------------------------------ helpers
     def _classify_end(self, state, nb):

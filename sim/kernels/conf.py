@@ -5,5 +5,13 @@ Use ``@njit(**JIT)`` for serial kernels and ``@njit(**JIT_PARALLEL)`` where a
 sensitive to reassociation and NaN checks must keep working.
 """
 
+import os
+
+# OpenMP worker threads that spin between parallel regions took the second core
+# from the serial code around them (the scipy CG above all): a 17k-particle
+# falling-water step took 74 ms with spinning workers, 40 ms with sleeping ones.
+# Set before numba starts its OpenMP layer (at the first parallel call).
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 JIT = dict(cache=True, nogil=True, fastmath=False)
 JIT_PARALLEL = dict(cache=True, nogil=True, fastmath=False, parallel=True)
