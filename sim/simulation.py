@@ -158,6 +158,8 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
             f.unlink()
             f.with_suffix(".vtu").unlink(missing_ok=True)
         writer = io.RunWriter(out, params, vtu=vtu, start_index=next_frame)
+        if setup.history is not None:
+            setup.history(io.read_log(out)[:next_frame])
     else:
         state = setup.state
         writer = io.RunWriter(out, params, vtu=vtu)

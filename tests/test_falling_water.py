@@ -182,3 +182,21 @@ def test_config_refuses_a_tank_too_shallow_for_the_run():
         _cfg("preset=quick", "t_end=10")
     with pytest.raises(UserError, match="fall_height"):
         _cfg("preset=quick", "fall_height=0.4")
+
+
+def test_steady_state_starts_when_the_head_settles_and_the_outflow_carries_q():
+    from sim.cases.falling_water import steady_flags, steady_since
+    d, q = 0.01, 0.05
+    t = np.round(np.arange(0, 3.0001, 0.02), 10)
+    rng = np.random.default_rng(1)
+    head = np.minimum(t, 1.0) * 0.09 * (1 + 0.003 * rng.standard_normal(len(t)))
+    # the nappe reaches the outflow at t = 1: from then on q / d^2 particles per second leave
+    removed = np.floor(np.maximum(t - 1.0, 0.0) * q / d**2)
+    flags = steady_flags(t, head, removed, d, q, window=1.0)
+    assert steady_since(t, flags) == pytest.approx(1.9, abs=0.021)   # outflow over [t-1, t] reaches 0.9 q
+    # a tank still filling (head +5 % per half window) is never steady
+    rising = 0.09 * (1 + 0.1 * t)
+    assert np.isnan(steady_since(t, steady_flags(t, rising, removed, d, q, window=1.0)))
+    # an outflow 20 % short of q is not steady either
+    short = np.floor(np.maximum(t - 1.0, 0.0) * 0.8 * q / d**2)
+    assert not steady_flags(t, head, short, d, q, window=1.0).any()

@@ -30,12 +30,16 @@ class CaseSetup:
     diagnostics : optional ``f(state) -> dict`` of case numbers added to each
         line of ``log.jsonl`` (e.g. the dam-break front position).
     info : geometry facts (dimensions, particle counts) written to run.toml.
+    history : optional ``f(rows)``, called on ``--resume`` with the
+        ``log.jsonl`` rows already written, for diagnostics that look back
+        over earlier outputs (the falling-water steady state).
     """
 
     state: ParticleState
     domain: tuple[float, float, float, float]
     diagnostics: Callable[[ParticleState], dict] | None = None
     info: dict = field(default_factory=dict)
+    history: Callable[[list], None] | None = None
 
 
 def lattice(x0: float, x1: float, y0: float, y1: float, d: float) -> np.ndarray:

@@ -89,7 +89,10 @@ estimated from the particles in the strip ``|x| < q_strip d / 2``: each
 particle stands for the area ``d^2``, so ``int u dy = (1 / w) int int_strip
 u dA ~ sum_strip u_i d^2 / w`` with ``w = q_strip d``; ``head``, the water
 level above the apex in the middle half of the tank (the median height of
-its surface particles plus ``d/2``); ``n_fluid``. The exact
+its surface particles plus ``d/2``); ``n_fluid``; ``steady``, whether the
+head has settled and the outflow carries ``q`` over the last second
+(:func:`steady_flags`; the run's summary says from when it holds to the
+end, measured on the quick preset: from 1.4-1.6 s). The exact
 time-mean discharge between frames, from particles crossing ``x = 0``, is
 :func:`crest_discharge`.
 
@@ -440,11 +443,68 @@ def crest_discharge(run_dir: str | Path, t_window=None, x_line: float = 0.0) -> 
     return {"q": float(np.nanmean(qs[sel])) if sel.any() else float("nan"), "t": ts, "q_t": qs}
 
 
-def make_diagnostics(geo: Geometry, d: float, q_strip: float):
-    """``f(state) -> dict`` of ``q_crest`` (m^2/s), ``head`` (m) and ``n_fluid`` (module docstring)."""
+#: steady state: the window (s) over which the head and the outflow are judged
+STEADY_WINDOW = 1.0
+#: steady state: largest change of the mean head between the two halves of the window
+STEADY_HEAD_TOL = 0.02
+#: steady state: largest relative difference of the outflow over the window from q
+STEADY_OUTFLOW_TOL = 0.10
+
+
+def steady_flags(t, head, removed, d: float, q: float, window: float = STEADY_WINDOW) -> np.ndarray:
+    """Per output: is the flow steady over the ``window`` seconds up to it?
+
+    Steady means (a) the mean head over the second half of the window
+    differs from that over the first half by at most ``STEADY_HEAD_TOL`` of
+    it (the tank no longer fills or drains: the crest passes the piston's
+    ``q``), and (b) the outflow, the particles removed at the outflow level
+    over the window times their area ``d^2`` per second, is within
+    ``STEADY_OUTFLOW_TOL`` of ``q`` (the nappe reaches the outflow and
+    carries away what comes over the crest). Outputs less than a window
+    after the start are not steady.
+    """
+    t = np.asarray(t, float)
+    head = np.asarray(head, float)
+    removed = np.asarray(removed, float)
+    out = np.zeros(len(t), bool)
+    for k in range(len(t)):
+        t0 = t[k] - window
+        if t0 < t[0] - 1e-9:
+            continue
+        sel = (t >= t0 - 1e-9) & (t <= t[k] + 1e-9)
+        tm = t0 + 0.5 * window
+        h1, h2 = head[sel & (t < tm)], head[sel & (t >= tm)]
+        if len(h1) == 0 or len(h2) == 0 or not (np.isfinite(h1).all() and np.isfinite(h2).all()):
+            continue
+        hm = 0.5 * (h1.mean() + h2.mean())
+        k0 = int(np.argmax(sel))
+        outflow = (removed[k] - removed[k0]) * d * d / (t[k] - t[k0])
+        out[k] = (abs(h2.mean() - h1.mean()) <= STEADY_HEAD_TOL * hm
+                  and abs(outflow - q) <= STEADY_OUTFLOW_TOL * q)
+    return out
+
+
+def steady_since(t, flags) -> float:
+    """The first output time from which every later output is steady (NaN if none)."""
+    flags = np.asarray(flags, bool)
+    if not len(flags) or not flags[-1]:
+        return float("nan")
+    k = len(flags) - 1
+    while k > 0 and flags[k - 1]:
+        k -= 1
+    return float(np.asarray(t, float)[k])
+
+
+def make_diagnostics(geo: Geometry, d: float, q_strip: float, q: float = 0.05):
+    """``f(state) -> dict`` of ``q_crest`` (m^2/s), ``head`` (m), ``n_fluid`` and ``steady``.
+
+    Returns ``(diagnostics, history)``: ``history(rows)`` seeds the look-back
+    of ``steady`` (:func:`steady_flags`) with the rows of a resumed run.
+    """
     w = q_strip * d
     xa = 0.25 * geo.L + geo.x_tank0
     xb = 0.75 * geo.L + geo.x_tank0
+    seen = {"t": [], "head": [], "removed": []}
 
     def diagnostics(state) -> dict:
         fl = state.kind == FLUID
@@ -453,9 +513,20 @@ def make_diagnostics(geo: Geometry, d: float, q_strip: float):
         q_crest = float(state.vel[strip, 0].sum() * d * d / w)
         top = fl & (x > xa) & (x < xb) & (state.label == SURFACE)
         head = float(np.median(y[top]) + 0.5 * d - geo.y_apex) if top.any() else float("nan")
-        return {"q_crest": q_crest, "head": head, "n_fluid": int(np.count_nonzero(fl))}
+        seen["t"].append(float(state.t))
+        seen["head"].append(head)
+        seen["removed"].append(int(state.removed))
+        k0 = int(np.searchsorted(seen["t"], state.t - STEADY_WINDOW - 1e-9))
+        steady = bool(steady_flags(seen["t"][k0:], seen["head"][k0:], seen["removed"][k0:], d, q)[-1])
+        return {"q_crest": q_crest, "head": head, "n_fluid": int(np.count_nonzero(fl)), "steady": steady}
 
-    return diagnostics
+    def history(rows) -> None:
+        for r in rows:
+            seen["t"].append(float(r["t"]))
+            seen["head"].append(float(r.get("head", float("nan"))))
+            seen["removed"].append(int(r.get("removed", 0)))
+
+    return diagnostics, history
 
 
 def build(cfg: Config) -> CaseSetup:
@@ -501,7 +572,8 @@ def build(cfg: Config) -> CaseSetup:
         "n_piston": int(len(piston)), "n_total": int(state.N),
         "reynolds": cfg.q / cfg.nu if cfg.nu > 0 else float("inf"),
     }
-    return CaseSetup(state=state, domain=domain, diagnostics=make_diagnostics(geo, d, cfg.q_strip),
+    diagnostics, history = make_diagnostics(geo, d, cfg.q_strip, cfg.q)
+    return CaseSetup(state=state, domain=domain, diagnostics=diagnostics, history=history,
                      info=info)
 
 
@@ -525,6 +597,19 @@ def finalize(out, cfg: Config, summary) -> str:
 
     window = averaging_window(cfg)
     lines = []
+    rows = summary.log
+    if rows and "steady" in rows[-1]:
+        t = [r["t"] for r in rows]
+        since = steady_since(t, [bool(r.get("steady")) for r in rows])
+        if np.isfinite(since):
+            lines.append(f"steady from t = {since:.3g} s (head within {STEADY_HEAD_TOL:.0%} and outflow within "
+                         f"{STEADY_OUTFLOW_TOL:.0%} of q over every {STEADY_WINDOW:g} s window after it)")
+        else:
+            lines.append(f"not steady at t = {t[-1]:.3g} s (the head or the outflow still changes over "
+                         f"{STEADY_WINDOW:g} s); run longer")
+        if np.isfinite(since) and since > window[0]:
+            lines.append(f"note: the averaging window starts at {window[0]:.3g} s, before the steady state; "
+                         f"set breakup_t0 to {since:.3g} or later")
     try:
         qd = crest_discharge(out, window)["q"]
         lines.append(f"discharge over the crest in [{window[0]:.3g}, {window[1]:.3g}] s: {qd:.4f} m^2/s "
