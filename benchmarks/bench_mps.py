@@ -103,7 +103,7 @@ def main(argv=None):
     for pc in ("auto", "none", "jacobi", "ilu", "amg"):
         variants.append((f"preconditioner {pc}", {"preconditioner": pc}))
     variants += [("re_lap 2.1", {"re_lap": 2.1}), ("re_lap 4.0", {"re_lap": 4.0}),
-                 ("ppe_tol 1e-4", {"ppe_tol": 1e-4})]
+                 ("ppe_tol 1e-6", {"ppe_tol": 1e-6})]
     for name, v in variants:
         it, ts = ppe_iterations(n, {**kw, **v}, warmup, steps)
         print(f"  {name:24s} {it:7.1f} iterations  {ts * 1e3:8.1f} ms")

@@ -170,7 +170,8 @@ def build_scene(snap, *, layers=LAYERS, mist=None, depth_factor: float = 40.0, b
             vx = data["vel"][water, 0].sum() if water.any() else 0.0
             pts, w, _ = gm.place_clouds(pos[iso], data["iso_age"][iso], data["id"][iso], md, depth=depth,
                                         rows=mist_rows, seed=seed, points_per_cloud=mist_points,
-                                        flow_sign=1.0 if vx >= 0 else -1.0, water_pos=pos[water])
+                                        flow_sign=1.0 if vx >= 0 else -1.0, water_pos=pos[water],
+                                        extent=(d, depth / mist_rows))
             d_m = md["d_m"]
         if len(pts):
             dens, origin, s = gm.density_grid(pts, w, spacing=grid_spacing, min_spacing=0.5 * d)

@@ -29,6 +29,14 @@ Cloud of one isolated particle
    frame, so a cloud does not flicker in an animation. Each drawn point
    stands for ``weight * N / m`` real droplets (``N`` stored, ``m`` drawn), so
    each row represents the ``N * weight`` droplets of one cloud.
+7. Extent (``extent=(d, dz)``, as :func:`mistviz.build.build_scene` gives
+   it): each mist point is further offset by a point drawn uniformly from
+   the water the particle stands for, a disc of diameter ``d`` in the plane
+   and its row's share ``dz = D / rows`` of the depth, so that a young cloud
+   (the SPS spread is under a millimetre at first) fills the particle's own
+   volume instead of one grid cell, where it read as a hard white dot, and
+   the rows join into a band across the slab. Drawn from the same hash of
+   id, row and point as step 6, so it does not flicker either.
 
 Fallback without ``mist.npz``: an isotropic Gaussian cloud (:func:`fallback_clouds`)
 of standard deviation ``sqrt(2 K a)`` per axis, ``K = 5e-4 m^2/s`` (a turbulent
@@ -56,7 +64,7 @@ REQUIRED_KEYS = ("ages", "front", "back", "theta", "weight", "d_m")
 FALLBACK_DIFFUSIVITY = 5e-4   # m^2/s
 FALLBACK_D_M = 0.2e-3         # m
 Q_EXT = 2.0                   # extinction efficiency of droplets >> wavelength
-_S_ROW, _S_START, _S_FLIP, _S_PERM, _S_FB = 21, 22, 23, 24, 25
+_S_ROW, _S_START, _S_FLIP, _S_PERM, _S_FB, _S_EXT = 21, 22, 23, 24, 25, 26
 
 
 def load_mist(source) -> dict:
@@ -141,7 +149,7 @@ def _rows_z(ids, rows, depth, seed):
 
 
 def place_clouds(iso_pos, iso_age, iso_id, mist: dict, *, depth: float, rows: int = 4, seed: int = 0,
-                 points_per_cloud: int = 256, flow_sign: float = 1.0, water_pos=None):
+                 points_per_cloud: int = 256, flow_sign: float = 1.0, water_pos=None, extent=None):
     """Mist points of all isolated particles (module docstring, steps 1-6).
 
     Parameters
@@ -152,6 +160,8 @@ def place_clouds(iso_pos, iso_age, iso_id, mist: dict, *, depth: float, rows: in
     points_per_cloud : most mist particles drawn per cloud and row.
     flow_sign : +1 when the jet runs to +x, -1 to -x.
     water_pos : (W, 2) bulk and surface particles, for the side test.
+    extent : None, or ``(d, dz)``: the particle's own size in the plane and
+        its row's share of the depth (step 7).
 
     Returns
     -------
@@ -197,6 +207,14 @@ def place_clouds(iso_pos, iso_age, iso_id, mist: dict, *, depth: float, rows: in
     x = iso_pos[:, None, None, 0] + off[..., 0] * t[0] + off[..., 1] * yax[:, None, None, 0]
     y = iso_pos[:, None, None, 1] + off[..., 0] * t[1] + off[..., 1] * yax[:, None, None, 1]
     z = _rows_z(ids, rows, depth, seed)[:, :, None] + off[..., 2] * flip[:, :, None]
+    if extent is not None:
+        d_own, dz = float(extent[0]), float(extent[1])
+        key = (ids[:, None, None], r[None, :, None], np.arange(m)[None, None, :])
+        rad = 0.5 * d_own * np.sqrt(uniform(seed, _S_EXT, *key, 0))     # uniform in the disc
+        ang = 2.0 * np.pi * uniform(seed, _S_EXT, *key, 1)
+        x = x + rad * np.cos(ang)
+        y = y + rad * np.sin(ang)
+        z = z + dz * (uniform(seed, _S_EXT, *key, 2) - 0.5)
     pts = np.stack([x, y, z], axis=-1)[valid]
     w = np.full(len(pts), float(mist["weight"]) * N / m)
     return pts, w, front
