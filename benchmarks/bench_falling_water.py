@@ -11,7 +11,10 @@ while later, with the jet falling, the Courant bound may shorten the step
 (the ``paper`` preset's ``dt_max = 5e-5 s`` binds throughout; the
 ``quick`` preset's 5e-4 s binds until a particle moves faster than 4 m/s).
 The targets are 2 minutes (quick) and 10 minutes (paper) per simulated
-second on 2 cores.
+second on 2 cores. The extrapolation is optimistic: the paper preset gave
+12.5 min from its first 0.01 s but took 18 min per simulated second over a
+whole 3 s run (54 min), when the jet had formed and the pressure solve
+needed 120 iterations a step instead of 75.
 
 Takes about 6 minutes on 2 busy cores (load 9) with the defaults;
 ``--quick`` about 1 minute; ``--full`` runs both presets to their ``t_end``

@@ -62,16 +62,19 @@ lower (``tests/test_falling_water.py`` states how much). The fall of 0.6 m
 the paper, where breakup follows right after the crest. Reynolds number
 ``q / nu = 5.0e4`` (the paper's 5.11e4 corresponds to ``nu = 0.978e-6``).
 
-Measured, preset ``quick`` (3 s, 6,091 steps, 99 s of wall time on 2
+Measured, preset ``quick`` (3 s, 6,091 steps, 86 s of wall time on 2
 cores; ``tests/test_falling_water_run.py`` runs a coarser, shorter scene):
-the discharge over the crest, counted from particles crossing ``x = 0``, is
-0.0501 m^2/s over [1.5, 3] s (+0.3 %; 0.0497 over [2, 3] s, 0.0498 over
-[1, 2] s); the head settles at 0.0887 +- 0.0010 m = 1.11 H_d, so the
-discharge coefficient of the crest at d = 1 cm is q / H^1.5 = 1.89 m^0.5/s
-against the WES 2.22; fluid plus removed particles stay at the initial
-2,864; no fluid particle is faster than 3.75 m/s (free fall from the tank
-level: 3.8 m/s). At this resolution the nappe stays intact down to the
-outflow level (one isolation event in [1.5, 3] s), so ``breakup.json``
+steady from 1.5 s; the discharge over the crest, counted from particles
+crossing ``x = 0``, is 0.0496 m^2/s over [1.5, 3] s (-0.8 %; 0.0497-0.0501
+in earlier runs of the same preset); the head settles at 0.089 +- 0.001 m
+= 1.11 H_d, so the discharge coefficient of the crest at d = 1 cm is
+q / H^1.5 = 1.89 m^0.5/s against the WES 2.22; fluid plus removed
+particles stay at the initial 2,864; no fluid particle is faster than
+3.75 m/s (free fall from the tank level: 3.8 m/s). Preset ``paper`` (3 s,
+60,195 steps, 3,241 s): 0.0514 m^2/s over [1.5, 3] s (+2.8 %), head
+0.086 +- 0.004 m (the long tank sloshes), 15,261 fluid = 10,145 left +
+5,116 removed. At both resolutions the nappe stays intact down to near the
+outflow level (0-4 isolation events in [1.5, 3] s), so ``breakup.json``
 comes from the intact sheet's tip (:mod:`sim.breakup`).
 
 Solver defaults changed for this scene: ``sigma = 0.0728 N/m`` (water at
