@@ -39,6 +39,8 @@ LAYERS = ("slab", "beads", "mist")
 SIZE, QUALITY = (1280, 720), "final"
 QUICK_SIZE, QUICK_QUALITY = (160, 90), "draft"
 BACKENDS = ("raster", "povray")
+JET_UPSTREAM = 0.15          # m of the tank shown upstream of the crest apex (view "jet")
+JET_ABOVE = 0.1              # m shown above the apex
 
 
 def main(argv=None) -> int:
@@ -49,6 +51,8 @@ def main(argv=None) -> int:
     ap.add_argument("--frame", default=FRAME)
     ap.add_argument("--quick", action="store_true", help="tiny draft images")
     ap.add_argument("--out", default=str(OUT), help="output folder")
+    ap.add_argument("--view", choices=("jet", "all"), default="jet",
+                    help="jet: the nappe from the crest down (as the paper's figure); all: every particle")
     args = ap.parse_args(argv)
     try:
         return run(args)
@@ -76,7 +80,8 @@ def run(args) -> int:
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        scene = scene_for_run(run_dir, frame=frame, layers=LAYERS)
+        camera = _jet_camera(run_dir, frame, size) if args.view == "jet" else None
+        scene = scene_for_run(run_dir, frame=frame, layers=LAYERS, camera=camera)
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     images, times = {}, {}
@@ -94,6 +99,32 @@ def run(args) -> int:
           f"POV-Ray {times['povray']:.1f} s, total {time.perf_counter() - t0:.1f} s)")
     assert all(np.asarray(im).shape[:2] == (size[1], size[0]) for im in images.values())
     return 0
+
+
+def _jet_camera(run_dir: Path, frame, size):
+    """A camera framing the nappe: from JET_UPSTREAM before the crest apex to the
+    farthest water downstream, from the lowest water to JET_ABOVE over the apex."""
+    import numpy as np
+
+    from mistviz.build import default_camera
+    from sim.config import load_toml
+    from sim.io import list_frames, read_snapshot
+
+    toml = run_dir / "run.toml"
+    info = load_toml(toml) if toml.is_file() else {}
+    if "info_apex_x" not in info:
+        return None                      # not a falling-water run: the default framing
+    frames = list_frames(run_dir)
+    snap = read_snapshot(frames[-1] if frame == "last" else frames[int(frame)])
+    xa, ya = float(info.get("info_apex_x", 0.0)), float(info.get("info_apex_y", 0.0))
+    fl = snap["kind"] == 0
+    pos = snap["pos"][fl & (snap["pos"][:, 0] > xa - JET_UPSTREAM)]
+    if not len(pos):
+        return None
+    half = 0.5 * 40 * float(snap["d"])
+    lo = (xa - JET_UPSTREAM, float(pos[:, 1].min()), -half)
+    hi = (float(pos[:, 0].max()) + 0.02, ya + JET_ABOVE, half)
+    return default_camera(lo, hi, aspect=size[0] / size[1])
 
 
 def _panel(images, times, scene, quality, path: Path) -> None:
