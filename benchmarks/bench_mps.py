@@ -99,8 +99,8 @@ def main(argv=None):
 
     n = sizes[-1] if args.quick else sizes[1]
     print(f"\nPPE at a/d = {n} (CG iterations per step, solve time per step)")
-    variants = [("warm start, jacobi", {}), ("cold start, jacobi", {"warm_start": False})]
-    for pc in ("auto", "none", "jacobi", "ilu", "amg"):
+    variants = [("warm start", {}), ("cold start", {"warm_start": False})]
+    for pc in ("auto", "twolevel", "none", "jacobi", "ilu", "amg"):
         variants.append((f"preconditioner {pc}", {"preconditioner": pc}))
     variants += [("re_lap 2.1", {"re_lap": 2.1}), ("re_lap 4.0", {"re_lap": 4.0}),
                  ("ppe_tol 1e-6", {"ppe_tol": 1e-6})]

@@ -250,11 +250,14 @@ class SolverConfig(Config):
       with ``re_lap = 4.0`` and the tank at rest keeps within 0.05 % of
       ``rho g (H - y)``, at a third of the neighbours, so the step costs
       about half (``benchmarks/bench_mps.py``).
-    - ``preconditioner = "auto"``: Jacobi below ``AMG_MIN_UNKNOWNS`` PPE
-      unknowns, classical AMG above; CG with Jacobi needs iterations growing
-      as sqrt(N) (200, 400, 800 at 5k, 20k, 80k particles) while AMG stays at
-      about 6, and its set-up pays off from about 50k unknowns. ILU needs
-      ~10 iterations but its factorisation costs ten times the whole solve.
+    - ``preconditioner = "auto"`` (the two-level preconditioner of
+      :func:`sim.kernels.ppe.two_level`: Jacobi plus a coarse correction on
+      aggregates of 6 d): CG iterations stay at 15-55 whatever the size,
+      against ~2 sqrt(N) with Jacobi alone (153 and 298 on 3.4k and 14k
+      unknowns of a square at 1e-8); a 17k-particle falling-water step went
+      from 40 to 28 ms. Classical AMG (``amg``) needs ~5 iterations but its
+      set-up and cycles cost more at these sizes; ILU's factorisation costs
+      ten times the whole solve.
     - ``ppe_tol = 1e-6`` (relative residual).
     - ``ppe_alpha = 4.5e-10`` 1/Pa (water, Ikeda et al. 2001): keeps the
       PPE positive definite for a closed region without changing the
@@ -280,8 +283,8 @@ class SolverConfig(Config):
     gradient: str = param("corrected", "", "pressure gradient model", choices=("standard", "corrected", "cmps"))
     ppe_tol: float = param(1e-4, "", "relative residual of the PPE solve", min=0.0, min_exclusive=True)
     ppe_maxiter: int = param(1000, "", "iteration cap of the PPE solve", min=1)
-    preconditioner: str = param("auto", "", "PPE preconditioner (auto: jacobi, amg above 50k unknowns)",
-                                choices=("auto", "none", "jacobi", "ilu", "amg"))
+    preconditioner: str = param("auto", "", "PPE preconditioner (auto: twolevel)",
+                                choices=("auto", "twolevel", "none", "jacobi", "ilu", "amg"))
     beta_min: float = param(0.8, "", "surface whatever the asymmetry when n < beta_min n0", min=0.0, max=1.0)
     weight: str = param("wendland", "", "weight function", choices=("standard", "wendland"))
     ppe_alpha: float = param(4.5e-10, "1/Pa", "compressibility in the PPE (Ikeda et al. 2001)", min=0.0)

@@ -306,7 +306,7 @@ class MPSScheme:
             # residual of the few strongly negative rows back: 0.9 of |b| against 0.02)
             x0 = (state.p_ppe if first else p_known)[urows] if cfg.warm_start else np.zeros(len(urows))
             res = solve_ppe(A, diag, b, x0, tol=cfg.ppe_tol, maxiter=cfg.ppe_maxiter,
-                            preconditioner=cfg.preconditioner)
+                            preconditioner=cfg.preconditioner, pos=r_star[urows], d=d)
             info["ppe_iters"] += res.iters
             if not np.isfinite(res.residual) or res.residual > PPE_FAIL_RESIDUAL:
                 raise DivergenceError(state.step, state.t,

@@ -197,3 +197,31 @@ def test_cmps_conserves_momentum_and_is_exact_for_a_linear_field_on_the_lattice(
     q = rng.random(len(pos)) * 1000.0
     g = ops.pressure_gradient(q, q.copy(), disordered, kind, start, idx, re * d, wk, 2.0 / n0, rows, True)
     assert np.abs(g.sum(axis=0)).max() < 1e-9 * np.abs(g).sum()      # total pressure force zero
+
+
+def test_two_level_preconditioner_agrees_with_a_direct_solve_in_few_iterations():
+    """A 58 x 58 Dirichlet square solved to 1e-8 from zero.
+
+    Measured: Jacobi-CG 153 iterations, two-level 51 (its count stays about
+    the same as the square grows, Jacobi's grows with its side).
+    """
+    d = 0.01
+    pos = lattice(0, 0.6, 0, 0.6, d)
+    kind = np.zeros(len(pos), np.int8)
+    unknown = ~np.any((pos < 1.5 * d) | (pos > 0.6 - 1.5 * d), axis=1)
+    start, idx = build_neighbours(pos, 2.1 * d)
+    A, urows, diag, _ = assemble_ppe(pos, kind, unknown, start, idx, 2.1 * d, weight_code("wendland"), 0.0)
+    b = np.random.default_rng(3).normal(size=A.shape[0])
+    x_ref = spla.spsolve(A.tocsc(), b)
+    jac = solve_ppe(A, diag, b, np.zeros_like(b), tol=1e-8, maxiter=5000, preconditioner="jacobi")
+    two = solve_ppe(A, diag, b, np.zeros_like(b), tol=1e-8, maxiter=5000, preconditioner="twolevel",
+                    pos=pos[urows], d=d)
+    auto = solve_ppe(A, diag, b, np.zeros_like(b), tol=1e-8, maxiter=5000, preconditioner="auto",
+                     pos=pos[urows], d=d)
+    print(f"CG iterations: jacobi {jac.iters}, two-level {two.iters}")
+    assert two.converged and two.residual < 1e-8
+    np.testing.assert_allclose(two.x, x_ref, rtol=1e-6, atol=1e-7 * np.abs(x_ref).max())
+    assert two.iters < jac.iters / 2.5
+    assert auto.iters == two.iters
+    with pytest.raises(ValueError):
+        solve_ppe(A, diag, b, np.zeros_like(b), tol=1e-8, maxiter=10, preconditioner="twolevel")

@@ -219,22 +219,60 @@ class SolveResult:
     residual: float
 
 
-#: from this many unknowns on, ``auto`` preconditions CG with AMG (its set-up
-#: pays off: CG-Jacobi iterations grow as sqrt(N), AMG's stay at about 6)
+#: from this many unknowns on, ``auto`` preconditions CG with AMG when no
+#: positions are given (its set-up pays off: CG-Jacobi iterations grow as
+#: sqrt(N), AMG's stay at about 6)
 AMG_MIN_UNKNOWNS = 50_000
+#: aggregate size of the two-level preconditioner, in particle diameters
+TWO_LEVEL_CELL = 6.0
 
 
-def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str) -> SolveResult:
+def two_level(A, diag, pos, h: float):
+    """Additive two-level preconditioner: Jacobi plus a coarse correction on aggregates.
+
+    ``M^-1 r = D^-1 r + P (P^T A P)^-1 P^T r``, ``P`` the piecewise-constant
+    prolongation from square aggregates of side ``h`` (the unknowns whose
+    positions fall in one cell of a grid of spacing ``h``), the coarse matrix
+    factorised by sparse LU. ``P^T A P`` is SPD when ``A`` is (every aggregate
+    holds an unknown), so ``M`` is SPD. The coarse space carries the smooth,
+    long-range part of the error that Jacobi is slow to remove: CG iterations
+    stay at 15-25 whatever the size, against ~2 sqrt(N) with Jacobi alone
+    (Nicolaides 1987 deflation; Toselli and Widlund 2005, ch. 3).
+    """
+    n = A.shape[0]
+    cell = np.floor(np.asarray(pos, float) / h).astype(np.int64)
+    cell -= cell.min(axis=0)
+    key = cell[:, 0] * (int(cell[:, 1].max()) + 1) + cell[:, 1]
+    _, lab = np.unique(key, return_inverse=True)
+    nc = int(lab.max()) + 1
+    P = sp.csr_matrix((np.ones(n), (np.arange(n), lab.ravel())), shape=(n, nc))
+    Ac = (P.T @ (A @ P)).tocsc()
+    lu = spla.splu(Ac)
+    PT = P.T.tocsr()
+    dinv = 1.0 / diag
+
+    def apply(r):
+        return dinv * r + P @ lu.solve(PT @ r)
+
+    return spla.LinearOperator(A.shape, apply, dtype=np.float64)
+
+
+def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str, pos=None,
+              d: float | None = None) -> SolveResult:
     """Solve ``A x = b`` by preconditioned conjugate gradients (scipy), warm-started at ``x0``.
 
     Parameters
     ----------
     A, diag : the SPD matrix and its diagonal (:func:`assemble_ppe`).
     b : right-hand side.  x0 : initial guess (the previous pressure).
+    pos, d : (M, 2) positions of the unknowns and the particle diameter (for
+        ``twolevel``).
     tol : relative residual ``|b - A x| / |b|`` to reach (``rtol`` of scipy).
     maxiter : iteration cap.
-    preconditioner : ``auto`` (``jacobi`` below :data:`AMG_MIN_UNKNOWNS`
-        unknowns, ``amg`` above), ``none``, ``jacobi`` (symmetric diagonal scaling),
+    preconditioner : ``auto`` (``twolevel`` when ``pos`` and ``d`` are
+        given, else ``jacobi`` below :data:`AMG_MIN_UNKNOWNS` unknowns and
+        ``amg`` above), ``twolevel`` (:func:`two_level` on aggregates of
+        :data:`TWO_LEVEL_CELL` ``d``), ``none``, ``jacobi`` (symmetric diagonal scaling),
         ``ilu`` (``scipy.sparse.linalg.spilu``, drop tolerance 1e-4) or
         ``amg`` (pyamg classical Ruge-Stueben AMG, one V-cycle per application).
 
@@ -250,7 +288,12 @@ def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str) 
     if bnorm == 0.0:
         return SolveResult(np.zeros(M), 0, True, 0.0)
     if preconditioner == "auto":
-        preconditioner = "amg" if M >= AMG_MIN_UNKNOWNS else "jacobi"
+        if pos is not None and d is not None:
+            preconditioner = "twolevel"
+        else:
+            preconditioner = "amg" if M >= AMG_MIN_UNKNOWNS else "jacobi"
+    if preconditioner == "twolevel" and (pos is None or d is None):
+        raise ValueError("the twolevel preconditioner needs the positions of the unknowns and d")
     iters = [0]
 
     def count(_):
@@ -264,7 +307,9 @@ def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str) 
         x = y * s
     else:
         Mop = None
-        if preconditioner == "ilu":
+        if preconditioner == "twolevel":
+            Mop = two_level(A, diag, pos, TWO_LEVEL_CELL * d)
+        elif preconditioner == "ilu":
             ilu = spla.spilu(A.tocsc(), drop_tol=1e-4, fill_factor=10)
             Mop = spla.LinearOperator(A.shape, ilu.solve)
         elif preconditioner == "amg":
