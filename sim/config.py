@@ -258,7 +258,9 @@ class SolverConfig(Config):
       from 40 to 28 ms. Classical AMG (``amg``) needs ~5 iterations but its
       set-up and cycles cost more at these sizes; ILU's factorisation costs
       ten times the whole solve.
-    - ``ppe_tol = 1e-6`` (relative residual).
+    - ``ppe_tol = 1e-4`` (relative residual): the same dam-break front and
+      tank at rest as 1e-6 with half the Jacobi iterations; 1e-3 moved the
+      tip of the falling-water sheet by 3 cm.
     - ``ppe_alpha = 4.5e-10`` 1/Pa (water, Ikeda et al. 2001): keeps the
       PPE positive definite for a closed region without changing the
       pressure measurably.
