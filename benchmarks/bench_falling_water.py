@@ -11,10 +11,10 @@ while later, with the jet falling, the Courant bound may shorten the step
 (the ``paper`` preset's ``dt_max = 5e-5 s`` binds throughout; the
 ``quick`` preset's 5e-4 s binds until a particle moves faster than 4 m/s).
 The targets are 2 minutes (quick) and 10 minutes (paper) per simulated
-second on 2 cores. The extrapolation is optimistic: the paper preset gave
-12.5 min from its first 0.01 s but took 18 min per simulated second over a
-whole 3 s run (54 min), when the jet had formed and the pressure solve
-needed 120 iterations a step instead of 75.
+second on 2 cores. The figure from the first 0.01 s can differ from that of
+the developed flow: the paper preset gives 9.6 min from its start and took
+27 ms a step, 9.1 min per simulated second, over [3, 3.2] s of a full run
+(resumed from its checkpoint with ``--set t_end=3.2``).
 
 Takes about 6 minutes on 2 busy cores (load 9) with the defaults;
 ``--quick`` about 1 minute; ``--full`` runs both presets to their ``t_end``

@@ -62,20 +62,22 @@ lower (``tests/test_falling_water.py`` states how much). The fall of 0.6 m
 the paper, where breakup follows right after the crest. Reynolds number
 ``q / nu = 5.0e4`` (the paper's 5.11e4 corresponds to ``nu = 0.978e-6``).
 
-Measured, preset ``quick`` (3 s, 6,091 steps, 86 s of wall time on 2
+Measured, preset ``quick`` (3 s, 6,091 steps, 67 s of wall time on 2
 cores; ``tests/test_falling_water_run.py`` runs a coarser, shorter scene):
 steady from 1.5 s; the discharge over the crest, counted from particles
-crossing ``x = 0``, is 0.0496 m^2/s over [1.5, 3] s (-0.8 %; 0.0497-0.0501
-in earlier runs of the same preset); the head settles at 0.089 +- 0.001 m
-= 1.11 H_d, so the discharge coefficient of the crest at d = 1 cm is
-q / H^1.5 = 1.89 m^0.5/s against the WES 2.22; fluid plus removed
-particles stay at the initial 2,864; no fluid particle is faster than
-3.75 m/s (free fall from the tank level: 3.8 m/s). Preset ``paper`` (3 s,
-60,195 steps, 3,241 s): 0.0514 m^2/s over [1.5, 3] s (+2.8 %), head
-0.086 +- 0.004 m (the long tank sloshes), 15,261 fluid = 10,145 left +
-5,116 removed. At both resolutions the nappe stays intact down to near the
+crossing ``x = 0``, is 0.0501 m^2/s over [1.5, 3] s (+0.1 %; 0.0495-0.0501
+in runs of the same preset with earlier solver settings); the head settles
+at 0.089 +- 0.001 m = 1.11 H_d, so the discharge coefficient of the crest
+at d = 1 cm is q / H^1.5 = 1.89 m^0.5/s against the WES 2.22; fluid plus
+removed particles stay at the initial 2,864; no fluid particle is faster
+than 3.75 m/s (free fall from the tank level: 3.8 m/s). Preset ``paper``
+(3 s, 60,195 steps): 0.0514 m^2/s over [1.5, 3] s (+2.8 %), head 0.086 +-
+0.004 m (the long tank sloshes), 15,261 fluid = 10,145 left + 5,116
+removed; 27 ms a step once the jet has formed, 9.1 min per simulated
+second. At both resolutions the nappe stays intact down to near the
 outflow level (0-4 isolation events in [1.5, 3] s), so ``breakup.json``
-comes from the intact sheet's tip (:mod:`sim.breakup`).
+comes from the intact sheet's tip (:mod:`sim.breakup`), which moves by
+3-5 cm between runs with different solver settings.
 
 Solver defaults changed for this scene: ``sigma = 0.0728 N/m`` (water at
 20 C; the paper's eq. (1) has surface tension) and ``collision_dist = 0.8 d``:
@@ -610,7 +612,7 @@ def finalize(out, cfg: Config, summary) -> str:
         else:
             lines.append(f"not steady at t = {t[-1]:.3g} s (the head or the outflow still changes over "
                          f"{STEADY_WINDOW:g} s); run longer")
-        if np.isfinite(since) and since > window[0]:
+        if np.isfinite(since) and since > window[0] + 0.1 * (window[1] - window[0]):
             lines.append(f"note: the averaging window starts at {window[0]:.3g} s, before the steady state; "
                          f"set breakup_t0 to {since:.3g} or later")
     try:
