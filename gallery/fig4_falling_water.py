@@ -41,6 +41,10 @@ QUICK_SIZE, QUICK_QUALITY = (160, 90), "draft"
 BACKENDS = ("raster", "povray")
 JET_UPSTREAM = 0.15          # m of the tank shown upstream of the crest apex (view "jet")
 JET_ABOVE = 0.1              # m shown above the apex
+#: coverage kernel of the outline (d): wider than the default 0.6 so that the
+#: particle-scale jags of the sheet, each extruded 40 d deep, do not streak the
+#: refracting slab (the edge stays d/2 outside the outermost centres)
+OUTLINE_SIGMA = 1.0
 
 
 def main(argv=None) -> int:
@@ -67,6 +71,7 @@ def run(args) -> int:
     from mistviz.backends import render
     from mistviz.backends.common import read_png
     from mistviz.build import scene_for_run
+    from mistviz.geometry.outline import OutlineParams
     from sim.errors import UserError
     from sim.io import list_frames
 
@@ -81,7 +86,8 @@ def run(args) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         camera = _jet_camera(run_dir, frame, size) if args.view == "jet" else None
-        scene = scene_for_run(run_dir, frame=frame, layers=LAYERS, camera=camera)
+        scene = scene_for_run(run_dir, frame=frame, layers=LAYERS, camera=camera,
+                              outline_params=OutlineParams(sigma=OUTLINE_SIGMA))
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     images, times = {}, {}
