@@ -369,7 +369,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     r = json.loads(path.read_text())
-    print(f"breakup point ({r['x']:.4f}, {r['y']:.4f}) m from {r['n_events']} events in "
+    by_events = args.method == "events" or (args.method == "auto" and r["n_events"] >= MIN_EVENTS)
+    how = (f"{r['n_events']} events" if by_events else
+           f"the intact sheet's mean tip ({r['n_events']} events)")
+    print(f"breakup point ({r['x']:.4f}, {r['y']:.4f}) m from {how} in "
           f"[{r['t_window'][0]:.3g}, {r['t_window'][1]:.3g}] s: U_s = {r['U_s']:.3f} m/s, "
           f"theta = {r['theta']:.1f} deg, x_fws = {r['x_fws']:.4f} m -> {path}")
     return 0
