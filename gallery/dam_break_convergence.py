@@ -8,7 +8,7 @@ plot (``dam_break_convergence.png``: Z(T) per resolution and the mean
 relative error over T in [0.5, 3] against wall time, both against the
 experiment and against the finest resolution, the numerical part of it).
 
-Takes about 2 minutes on 2 cores at the default resolutions; ``--quick``
+Takes about 30 seconds on 2 cores at the default resolutions; ``--quick``
 runs two coarse resolutions in about 20 seconds.
 """
 

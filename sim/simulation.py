@@ -231,9 +231,7 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
                 state.t = t_target  # land exactly on the output time
                 writer.write(state, log_row(dt))
                 _write_checkpoint(out, state, writer.index)
-                forget = getattr(scheme, "forget_neighbours", None)
-                if forget is not None:
-                    forget()    # a resumed run starts from here with no lists either
+                scheme.forget_neighbours()   # a resumed run starts from here with no lists either
                 steps_since = 0
                 t_next = writer.index * out_dt
             if bar is not None:

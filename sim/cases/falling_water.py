@@ -79,14 +79,15 @@ outflow level (0-4 isolation events in [1.5, 3] s), so ``breakup.json``
 comes from the intact sheet's tip (:mod:`sim.breakup`), which moves by
 3-5 cm between runs with different solver settings.
 
-Solver defaults changed for this scene: ``sigma = 0.0728 N/m`` (water at
-20 C; the paper's eq. (1) has surface tension) and ``collision_dist = 0.8 d``:
+Solver default changed for this scene: ``sigma = 0.0728 N/m`` (water at
+20 C; the paper's eq. (1) has surface tension). The solver's collision
+distance of 0.8 d (:class:`sim.config.SolverConfig`) was first chosen here:
 in the thin nappe and the crest's free surface, particle pairs close to
 0.5-0.6 d and the pressure equation then gives 6e4 to 1e5 Pa between them,
 kicking particles to 5-10 m/s in one step (and the Courant bound then cuts
 the step tenfold); with the collision model acting from 0.8 d no step of the
 quick preset changed a particle's velocity by more than 2 m/s over 0.28 to
-0.45 s (the default 0.5 d: 4 m/s after five steps).
+0.45 s (Koshizuka's 0.5 d: 4 m/s after five steps).
 
 Diagnostics logged with each frame (:func:`make_diagnostics`): ``q_crest``,
 the unit discharge through the vertical line ``x = 0`` over the apex,
@@ -161,7 +162,6 @@ class Config(SolverConfig):
     output_dt: float = param(0.02, "s", "interval between snapshots", min=0.0, min_exclusive=True)
     dt_max: float = param(5e-4, "s", "largest time step", min=0.0, min_exclusive=True)
     sigma: float = param(0.0728, "N/m", "surface tension coefficient (0: not computed)", min=0.0)
-    collision_dist: float = param(0.8, "d", "collision distance, in d", min=0.0, max=1.0)
 
     def __post_init__(self):
         super().__post_init__()
@@ -456,6 +456,23 @@ STEADY_HEAD_TOL = 0.02
 STEADY_OUTFLOW_TOL = 0.10
 
 
+def _steady_at(t, head, removed, k: int, d: float, q: float, window: float) -> bool:
+    """Is the flow steady over the ``window`` seconds up to output ``k`` (:func:`steady_flags`)?"""
+    t0 = t[k] - window
+    if t0 < t[0] - 1e-9:
+        return False
+    sel = (t >= t0 - 1e-9) & (t <= t[k] + 1e-9)
+    tm = t0 + 0.5 * window
+    h1, h2 = head[sel & (t < tm)], head[sel & (t >= tm)]
+    if len(h1) == 0 or len(h2) == 0 or not (np.isfinite(h1).all() and np.isfinite(h2).all()):
+        return False
+    hm = 0.5 * (h1.mean() + h2.mean())
+    k0 = int(np.argmax(sel))
+    outflow = (removed[k] - removed[k0]) * d * d / (t[k] - t[k0])
+    return bool(abs(h2.mean() - h1.mean()) <= STEADY_HEAD_TOL * hm
+                and abs(outflow - q) <= STEADY_OUTFLOW_TOL * q)
+
+
 def steady_flags(t, head, removed, d: float, q: float, window: float = STEADY_WINDOW) -> np.ndarray:
     """Per output: is the flow steady over the ``window`` seconds up to it?
 
@@ -468,25 +485,8 @@ def steady_flags(t, head, removed, d: float, q: float, window: float = STEADY_WI
     carries away what comes over the crest). Outputs less than a window
     after the start are not steady.
     """
-    t = np.asarray(t, float)
-    head = np.asarray(head, float)
-    removed = np.asarray(removed, float)
-    out = np.zeros(len(t), bool)
-    for k in range(len(t)):
-        t0 = t[k] - window
-        if t0 < t[0] - 1e-9:
-            continue
-        sel = (t >= t0 - 1e-9) & (t <= t[k] + 1e-9)
-        tm = t0 + 0.5 * window
-        h1, h2 = head[sel & (t < tm)], head[sel & (t >= tm)]
-        if len(h1) == 0 or len(h2) == 0 or not (np.isfinite(h1).all() and np.isfinite(h2).all()):
-            continue
-        hm = 0.5 * (h1.mean() + h2.mean())
-        k0 = int(np.argmax(sel))
-        outflow = (removed[k] - removed[k0]) * d * d / (t[k] - t[k0])
-        out[k] = (abs(h2.mean() - h1.mean()) <= STEADY_HEAD_TOL * hm
-                  and abs(outflow - q) <= STEADY_OUTFLOW_TOL * q)
-    return out
+    t, head, removed = (np.asarray(a, float) for a in (t, head, removed))
+    return np.array([_steady_at(t, head, removed, k, d, q, window) for k in range(len(t))], bool)
 
 
 def steady_since(t, flags) -> float:
@@ -500,7 +500,7 @@ def steady_since(t, flags) -> float:
     return float(np.asarray(t, float)[k])
 
 
-def make_diagnostics(geo: Geometry, d: float, q_strip: float, q: float = 0.05):
+def make_diagnostics(geo: Geometry, d: float, q_strip: float, q: float):
     """``f(state) -> dict`` of ``q_crest`` (m^2/s), ``head`` (m), ``n_fluid`` and ``steady``.
 
     Returns ``(diagnostics, history)``: ``history(rows)`` seeds the look-back
@@ -521,8 +521,8 @@ def make_diagnostics(geo: Geometry, d: float, q_strip: float, q: float = 0.05):
         seen["t"].append(float(state.t))
         seen["head"].append(head)
         seen["removed"].append(int(state.removed))
-        k0 = int(np.searchsorted(seen["t"], state.t - STEADY_WINDOW - 1e-9))
-        steady = bool(steady_flags(seen["t"][k0:], seen["head"][k0:], seen["removed"][k0:], d, q)[-1])
+        t, h, rem = (np.asarray(seen[k], float) for k in ("t", "head", "removed"))
+        steady = _steady_at(t, h, rem, len(t) - 1, d, q, STEADY_WINDOW)
         return {"q_crest": q_crest, "head": head, "n_fluid": int(np.count_nonzero(fl)), "steady": steady}
 
     def history(rows) -> None:
