@@ -195,7 +195,8 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=round(t_end, 9), initial=round(state.t, 9), unit="s", unit_scale=False,
+        # counts in whole microseconds (shown in s): float increments would overshoot the total
+        bar = tqdm(total=_us(t_end), initial=_us(state.t), unit="s", unit_scale=1e-6,
                    desc=f"{case}", mininterval=0.5 if sys.stderr.isatty() else 30.0,
                    bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
     dt = 0.0
@@ -235,7 +236,7 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
                 steps_since = 0
                 t_next = writer.index * out_dt
             if bar is not None:
-                bar.update(round(state.t - bar.n, 9))   # redrawn at most every mininterval
+                bar.update(_us(min(state.t, t_end)) - bar.n)   # redrawn at most every mininterval
     finally:
         if bar is not None:
             bar.close()
@@ -246,6 +247,11 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
     if finalize is not None and state.t >= t_end - 1e-12 * max(1.0, t_end):
         summary.notes = finalize(out, cfg, summary) or ""
     return summary
+
+
+def _us(t: float) -> int:
+    """A time in whole microseconds (the progress bar's counter)."""
+    return int(round(t * 1e6))
 
 
 def run_case_cli(args) -> int:
