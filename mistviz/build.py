@@ -7,9 +7,15 @@ Layers (:data:`mistviz.scene.LAYERS`), each computed only when asked for:
 ``slab``     MeshLayer "slab": every body extruded over
              ``-depth/2 <= z <= depth/2``, ``depth = depth_factor * d``; closed,
              outward point normals (smooth on the sides, flat on the caps),
-             material WATER (ior 1.33).
+             material WATER (ior 1.33). Fragments (small bodies broken off
+             the sheet, :mod:`mistviz.geometry.fragments`) are extruded in
+             short pieces, one per row across the slab, instead of logs
+             over the whole depth; ``FragmentParams(rows=0)`` draws them as
+             the paper did.
 ``beads``    SphereLayer "beads": ``bead_rows`` spheres of diameter ``d`` on
-             every surface particle (label 1), material WATER.
+             every surface particle (label 1), material WATER; on a
+             fragment, only within its pieces (``bead_rows * L / depth``
+             per piece of length ``L``, at least one).
 ``mist``     VolumeLayer "mist": the SPS clouds of the isolated particles
              (label 2) in ``mist_rows`` rows, as a droplet number density
              (1/m^3) and weighted splat points (at most ``mist_points`` = 256
@@ -44,6 +50,7 @@ import numpy as np
 from sim.errors import UserError
 from sim.state import BULK, FLUID, ISOLATED, SURFACE
 
+from .geometry.fragments import piece_spans
 from .scene import LAYERS, MIST, WATER, Background, Camera, Light, MeshLayer, Scene, SphereLayer, VolumeLayer
 
 
@@ -101,7 +108,7 @@ def _layers(layers) -> tuple[str, ...]:
 def build_scene(snap, *, layers=LAYERS, mist=None, depth_factor: float = 40.0, bead_rows: int = 8,
                 mist_rows: int = 4, seed: int = 0, grid_spacing: float | None = None,
                 camera: Camera | None = None, mist_points: int = 256, d: float | None = None,
-                outline_params=None) -> Scene:
+                outline_params=None, fragment_params=None) -> Scene:
     """Build the scene of one snapshot (layers and defaults in the module docstring).
 
     Parameters
@@ -118,6 +125,8 @@ def build_scene(snap, *, layers=LAYERS, mist=None, depth_factor: float = 40.0, b
     mist_points : most mist particles drawn per cloud and row.
     d : particle diameter for files that do not store it (else estimated).
     outline_params : :class:`mistviz.geometry.outline.OutlineParams`.
+    fragment_params : :class:`mistviz.geometry.fragments.FragmentParams`
+        (``rows = 0``: every body over the whole depth, as the paper).
 
     Returns
     -------
@@ -137,24 +146,53 @@ def build_scene(snap, *, layers=LAYERS, mist=None, depth_factor: float = 40.0, b
 
     meshes, spheres, volumes = [], [], []
     box = [pos[fluid] if fluid.any() else pos]
+    frags = []
+    if "slab" in layers or "beads" in layers:
+        from .geometry.fragments import FragmentParams, split_bodies
+
+        fprm = fragment_params or FragmentParams()
+        w_idx = np.flatnonzero(water)
+        frags = [w_idx[f] for f in split_bodies(pos[water], d, fprm)]
+    in_frag = np.zeros(len(pos), bool)
+    for f in frags:
+        in_frag[f] = True
+    spans = [piece_spans(int(data["id"][f].min()), len(f), d, depth, fprm, seed) for f in frags] if frags else []
     if "outline" in layers or "slab" in layers:
         from .geometry.outline import fluid_outline
-        from .geometry.slab import outline_mesh, slab_mesh
+        from .geometry.slab import extrude_body, merge_meshes, outline_mesh, slab_mesh
 
         bodies = fluid_outline(pos[water], d, outline_params)
         if bodies and "outline" in layers:
             p, f, n = outline_mesh(bodies)
             meshes.append(MeshLayer("outline", p, f, WATER, n))
-        if bodies and "slab" in layers:
-            p, f, n = slab_mesh(bodies, depth)
-            meshes.append(MeshLayer("slab", p, f, WATER, n))
+        if "slab" in layers:
+            whole = fluid_outline(pos[water & ~in_frag], d, outline_params) if frags else bodies
+            parts = [slab_mesh(whole, depth)] if whole else []
+            for f, sp in zip(frags, spans):
+                for ext, holes in fluid_outline(pos[f], d, outline_params):
+                    for zc, L in sp:
+                        try:
+                            p, fc, n = extrude_body(ext, holes, L)
+                        except ValueError:
+                            continue      # a sliver VTK cannot triangulate
+                        parts.append((p + np.array([0.0, 0.0, zc]), fc, n))
+            if parts:
+                p, f, n = merge_meshes(parts)
+                meshes.append(MeshLayer("slab", p, f, WATER, n))
         for ext, _ in bodies:
             box.append(ext)
     if "beads" in layers and surface.any():
         from .geometry.beads import bead_centers
 
-        c = bead_centers(pos[surface], data["id"][surface], d, depth, rows=bead_rows, seed=seed)
-        spheres.append(SphereLayer("beads", c, 0.5 * d, WATER))
+        main = surface & ~in_frag
+        c = [bead_centers(pos[main], data["id"][main], d, depth, rows=bead_rows, seed=seed)]
+        for f, sp in zip(frags, spans):
+            s_idx = f[surface[f]]
+            for k, (zc, L) in enumerate(sp):
+                nb = max(1, int(round(bead_rows * L / depth)))
+                ids = data["id"][s_idx].astype(np.int64) * 64 + k
+                c.append(bead_centers(pos[s_idx], ids, d, L, rows=nb, seed=seed) + np.array([0.0, 0.0, zc]))
+        spheres.append(SphereLayer("beads", np.concatenate(c), 0.5 * d, WATER))
     if "mist" in layers and iso.any():
         from .geometry import mist as gm
 
@@ -171,7 +209,7 @@ def build_scene(snap, *, layers=LAYERS, mist=None, depth_factor: float = 40.0, b
             pts, w, _ = gm.place_clouds(pos[iso], data["iso_age"][iso], data["id"][iso], md, depth=depth,
                                         rows=mist_rows, seed=seed, points_per_cloud=mist_points,
                                         flow_sign=1.0 if vx >= 0 else -1.0, water_pos=pos[water],
-                                        extent=(d, depth / mist_rows))
+                                        extent=(d, d))
             d_m = md["d_m"]
         if len(pts):
             dens, origin, s = gm.density_grid(pts, w, spacing=grid_spacing, min_spacing=0.5 * d)

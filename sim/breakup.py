@@ -2,20 +2,29 @@
 
 Definitions (SPEC.md section 1, after Gotoh et al. 2003):
 
-* Newly isolated particles of output interval ``(t_{k-1}, t_k]``: fluid
-  particles of frame ``k`` labelled ISOLATED whose isolation time ``iso_t0``
-  lies in the interval; their place is ``iso_pos`` (where they became
-  isolated). For snapshots without the bookkeeping (``iso_t0`` NaN), a
-  particle isolated in frame ``k`` but not in frame ``k - 1`` (matched by
-  ``id``) counts, at its frame-``k`` position and time ``t_k``.
-* An isolation EVENT: two or more newly isolated particles of the same
-  interval within ``2.1 d`` of each other (a connected group of such pairs);
-  its place and time are the means over the group.
-* The BREAKUP POINT ``(x, y)``: the mean place of the events downstream of
-  the crest apex (``x > x_apex``; splashes on the tank's surface are not part
-  of the jet) whose time lies in the averaging window ``[t0, t1]`` (default:
-  the second half of the run, after the start-up surge).
-* Events within ``edge_d`` (3) particle diameters of the outflow edges of
+* An ISOLATION: a fluid particle labelled ISOLATED, from the time
+  ``iso_t0`` and place ``iso_pos`` where it became isolated until it rejoins
+  the water (or leaves the domain, or the run ends); its LIFE is the time
+  from ``iso_t0`` to the last frame that shows it isolated. For snapshots
+  without the bookkeeping (``iso_t0`` NaN), an isolation starts in the frame
+  that first shows the particle isolated, at its position there.
+* Lasting isolations: life at least ``min_life`` (:data:`MIN_LIFE`, 0.05
+  s), or still isolated at the end of the run. A particle on the surface of
+  an intact sheet can lose all but one neighbour for a step or two and come
+  back: that flicker is not breakup (at d = 0.5 cm it put a third of the
+  isolations high on the intact nappe; see :data:`MIN_LIFE`).
+* An isolation EVENT: lasting isolations that "appear close together", two
+  or more within ``2.1 d`` (the paper's search circle) of each other and
+  within ``pair_dt`` (:data:`PAIR_DT`, 0.05 s) in time, linked into
+  connected groups. The paper counted pairs in one output interval; at our
+  output intervals (0.01-0.02 s) a clump sheds its particles one at a time,
+  a few steps apart, and pairs of one interval are rare.
+* The BREAKUP POINT ``(x, y)``: the mean place of the isolations in events
+  downstream of the crest apex (``x > x_apex``; splashes on the tank's
+  surface are not part of the jet) that began in the averaging window
+  ``[t0, t1]`` (default: the second half of the run, after the start-up
+  surge).
+* Isolations within ``edge_d`` (3) particle diameters of the outflow edges of
   the domain (``info_y_outflow``, ``info_x_outflow`` in ``run.toml``) are
   left out: a clump that straddles the outflow level loses its lower part to
   the removal, and what is left of it reads as newly isolated.
@@ -25,12 +34,9 @@ Definitions (SPEC.md section 1, after Gotoh et al. 2003):
   body is the reservoir with the sheet still attached, and its lowest
   particle downstream of the apex is the tip of the intact sheet; the
   breakup point is the mean tip. It needs no isolation event, so it holds
-  where the nappe is a few particles thick and sheds too few isolated pairs
-  for the paper's mean (the quick preset, d = 1 cm, second half of a 3 s
-  run: 2 events, 5 before those at the outflow edge were left out, and the
-  mean of those 5 moved by 18 cm between the halves of the window, while the
-  mean tip moves by 4 cm). ``method="auto"`` takes the events when the window holds
-  at least ``MIN_EVENTS`` of them, else the intact sheet.
+  where the nappe sheds too few isolated particles for the paper's mean.
+  ``method="auto"`` takes the events when the window holds at least
+  :data:`MIN_BIRTHS` isolations in events, else the intact sheet.
 * ``U_s``: the mean speed of the SURFACE particles within ``radius`` (default
   ``5 d``, enlarged up to 4 times if no surface particle is that close) of the
   breakup point, over the frames in the window.
@@ -53,8 +59,9 @@ highest wall particle within ``d`` of ``x = 0``.
 
 ``breakup.json`` (read by the mist model): ``{"x": m, "y": m, "U_s": m/s,
 "theta": deg below horizontal, "x_fws": m, "t_window": [t0, t1], "n_events":
-int}`` (``n_events``: the events in the window, whichever method placed the
-point). Command line: ``python -m sim.breakup RUN_DIR [--t0 T0] [--t1 T1]
+int, "n_births": int, "method": "events" | "intact"}`` (``n_events`` and
+``n_births``: the events in the window and the isolations in them, whichever
+method placed the point; ``method``: the one that did). Command line: ``python -m sim.breakup RUN_DIR [--t0 T0] [--t1 T1]
 [--method events|intact|auto]`` (default ``auto``).
 
 References
@@ -77,47 +84,96 @@ from .state import BULK, FLUID, ISOLATED, SURFACE, WALL
 
 #: pair distance of an isolation event, in d (the search circle r = 2.1 d of the paper)
 EVENT_RADIUS = 2.1
-KEYS = ("x", "y", "U_s", "theta", "x_fws", "t_window", "n_events")
-#: fewest events in the window for ``method="auto"`` to use them
-MIN_EVENTS = 10
+KEYS = ("x", "y", "U_s", "theta", "x_fws", "t_window", "n_events", "n_births", "method")
+#: two isolations at most this far apart in time (s) "appear together"
+PAIR_DT = 0.05
+#: isolations that end (the particle rejoins the water) sooner than this (s) are left out
+MIN_LIFE = 0.05
+#: fewest isolations in events in the window for ``method="auto"`` to use them
+MIN_BIRTHS = 20
 METHODS = ("events", "intact", "auto")
 
 
-def _groups(points: np.ndarray, r: float) -> list[np.ndarray]:
-    """Index arrays of the connected groups (>= 2 members) of points linked within ``r``."""
-    if len(points) < 2:
-        return []
+def births_from_frames(frames: list[dict]) -> np.ndarray:
+    """Every isolation of a sequence of snapshots: (B, 5) array ``t0, x, y, life, open``.
+
+    One row per episode of isolation (a particle ``id`` with its isolation
+    time ``iso_t0``): ``t0`` and ``(x, y)`` where it became isolated, ``life``
+    the time from ``t0`` to the last frame that still shows it isolated, and
+    ``open`` 1 when that frame is the last of the run (the episode had not
+    ended, so ``life`` is a lower bound). Without the bookkeeping (``iso_t0``
+    NaN) a particle isolated in frame ``k`` but not in frame ``k - 1`` starts
+    an episode at the frame time and its frame position.
+    """
+    ids, t0s, places, seen = [], [], [], []
+    prev_id = np.zeros(0, np.int64)
+    prev_t0 = np.zeros(0)
+    prev_pos = np.zeros((0, 2))
+    for f in frames:
+        iso = (f["kind"] == FLUID) & (f["label"] == ISOLATED)
+        pid = f["id"][iso].astype(np.int64)
+        t0 = f["iso_t0"][iso].astype(float)
+        pos = f["iso_pos"][iso].astype(float)
+        unknown = ~np.isfinite(t0)
+        if unknown.any():
+            # no bookkeeping: carried over from the previous frame when isolated there too
+            q = pid[unknown]
+            hit = np.zeros(len(q), bool)
+            j = np.zeros(len(q), np.int64)
+            if len(prev_id):
+                order = np.argsort(prev_id)
+                j = order[np.minimum(np.searchsorted(prev_id[order], q), len(order) - 1)]
+                hit = prev_id[j] == q
+            t0[unknown] = np.where(hit, prev_t0[j] if len(prev_id) else 0.0, float(f["t"]))
+            pos[unknown] = np.where(hit[:, None], prev_pos[j] if len(prev_id) else 0.0,
+                                    f["pos"][iso][unknown])
+        ids.append(pid)
+        t0s.append(t0)
+        places.append(pos)
+        seen.append(np.full(len(pid), float(f["t"])))
+        prev_id, prev_t0, prev_pos = pid, t0, pos
+    if not frames or not sum(len(i) for i in ids):
+        return np.zeros((0, 5))
+    ids, t0s, places, seen = (np.concatenate(a) for a in (ids, t0s, places, seen))
+    key = np.round(t0s, 9)
+    order = np.lexsort((seen, key, ids))           # by episode, then by time seen
+    ids, key, t0s, places, seen = ids[order], key[order], t0s[order], places[order], seen[order]
+    first = np.concatenate([[True], (np.diff(ids) != 0) | (np.diff(key) != 0)])
+    start = np.flatnonzero(first)
+    last = np.concatenate([start[1:] - 1, [len(ids) - 1]])
+    t_end = float(frames[-1]["t"])
+    life = seen[last] - t0s[start]
+    still = np.abs(seen[last] - t_end) <= 1e-9 * max(1.0, abs(t_end))
+    rows = np.column_stack([t0s[start], places[start], life, still.astype(float)])
+    return rows[np.argsort(rows[:, 0], kind="stable")]
+
+
+def events_from_births(births: np.ndarray, d: float, *, radius_d: float = EVENT_RADIUS,
+                       pair_dt: float = PAIR_DT, min_life: float = MIN_LIFE) -> tuple[list, np.ndarray]:
+    """Isolation events of the rows of :func:`births_from_frames` (module docstring).
+
+    Returns ``(groups, lasting)``: index arrays (into ``births``) of the
+    events, and the mask of the births that lasted (``life >= min_life``, or
+    still isolated at the end of the run).
+    """
+    lasting = (births[:, 3] >= min_life - 1e-12) | (births[:, 4] > 0) if len(births) else np.zeros(0, bool)
+    sel = np.flatnonzero(lasting)
+    if len(sel) < 2:
+        return [], lasting
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
-    pairs = cKDTree(points).query_pairs(r, output_type="ndarray")
+    pairs = cKDTree(births[sel, 1:3]).query_pairs(radius_d * d, output_type="ndarray")
+    if len(pairs):
+        pairs = pairs[np.abs(births[sel[pairs[:, 0]], 0] - births[sel[pairs[:, 1]], 0]) <= pair_dt + 1e-12]
     if len(pairs) == 0:
-        return []
-    n = len(points)
+        return [], lasting
+    n = len(sel)
     g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     ncomp, lab = connected_components(g, directed=False)
     sizes = np.bincount(lab, minlength=ncomp)
-    return [np.flatnonzero(lab == c) for c in np.flatnonzero(sizes >= 2)]
-
-
-def _newly_isolated(prev: dict, cur: dict) -> tuple[np.ndarray, np.ndarray]:
-    """(places (M, 2), times (M,)) of the particles that became isolated in ``(t_prev, t_cur]``."""
-    t0, t1 = prev["t"], cur["t"]
-    tol = 1e-9 * max(1.0, abs(t1))
-    iso = (cur["kind"] == FLUID) & (cur["label"] == ISOLATED)
-    t_iso = cur["iso_t0"]
-    known = iso & np.isfinite(t_iso)
-    new = known & (t_iso > t0 + tol) & (t_iso <= t1 + tol)
-    places = [cur["iso_pos"][new]]
-    times = [t_iso[new]]
-    unknown = iso & ~np.isfinite(t_iso)
-    if unknown.any():
-        was = set(prev["id"][(prev["kind"] == FLUID) & (prev["label"] == ISOLATED)].tolist())
-        fresh = unknown & ~np.isin(cur["id"], list(was))
-        places.append(cur["pos"][fresh])
-        times.append(np.full(int(fresh.sum()), float(t1)))
-    return np.concatenate(places), np.concatenate(times)
+    return [sel[lab == c] for c in np.flatnonzero(sizes >= 2)], lasting
 
 
 def _frames(run_dir) -> list[dict]:
@@ -129,19 +185,23 @@ def _frames(run_dir) -> list[dict]:
     return [{k: v for k, v in io.read_snapshot(f).items() if k in keep} for f in frames]
 
 
-def events_from_frames(frames: list[dict], radius_d: float = EVENT_RADIUS) -> np.ndarray:
-    """Isolation events of a sequence of snapshots: (E, 4) array of ``t, x, y, size``."""
-    rows = []
-    for prev, cur in zip(frames[:-1], frames[1:]):
-        places, times = _newly_isolated(prev, cur)
-        for g in _groups(places, radius_d * cur["d"]):
-            rows.append((times[g].mean(), *places[g].mean(0), len(g)))
-    return np.array(rows, float).reshape(-1, 4)
+def _event_rows(births: np.ndarray, groups: list) -> np.ndarray:
+    return np.array([(births[g, 0].mean(), *births[g, 1:3].mean(0), len(g)) for g in groups],
+                    float).reshape(-1, 4)
 
 
-def breakup_events(run_dir: str | Path, radius_d: float = EVENT_RADIUS) -> np.ndarray:
+def events_from_frames(frames: list[dict], radius_d: float = EVENT_RADIUS, *, pair_dt: float = PAIR_DT,
+                       min_life: float = MIN_LIFE) -> np.ndarray:
+    """Isolation events of a sequence of snapshots: (E, 4) array of ``t, x, y, size`` (group means)."""
+    births = births_from_frames(frames)
+    groups, _ = events_from_births(births, frames[0]["d"], radius_d=radius_d, pair_dt=pair_dt,
+                                   min_life=min_life)
+    return _event_rows(births, groups)
+
+
+def breakup_events(run_dir: str | Path, radius_d: float = EVENT_RADIUS, **kw) -> np.ndarray:
     """Isolation events of a run folder: (E, 4) array of ``t`` (s), ``x``, ``y`` (m), group size."""
-    return events_from_frames(_frames(run_dir), radius_d)
+    return events_from_frames(_frames(run_dir), radius_d, **kw)
 
 
 def _run_info(run_dir: Path) -> dict:
@@ -227,7 +287,8 @@ def _arc_to_nearest(poly: np.ndarray, p: np.ndarray) -> float:
 
 def breakup_from_frames(frames: list[dict], apex: tuple[float, float], t_window=None, *,
                         radius_d: float = 5.0, along: str = "centre", method: str = "events",
-                        edges: tuple[float, float] | None = None, edge_d: float = 3.0) -> dict:
+                        edges: tuple[float, float] | None = None, edge_d: float = 3.0,
+                        pair_dt: float = PAIR_DT, min_life: float = MIN_LIFE) -> dict:
     """The breakup point of a sequence of snapshots (module docstring); keys :data:`KEYS`.
 
     ``edges`` is ``(y_outflow, x_outflow)`` of the domain, or None.
@@ -243,21 +304,24 @@ def breakup_from_frames(frames: list[dict], apex: tuple[float, float], t_window=
     t0, t1 = float(t_window[0]), float(t_window[1])
     if not t1 > t0:
         raise UserError(f"The averaging window [{t0}, {t1}] is empty; give t1 > t0.")
-    ev = events_from_frames(frames)
-    keep = (ev[:, 0] >= t0) & (ev[:, 0] <= t1) & (ev[:, 1] > apex[0])
+    births = births_from_frames(frames)
+    keep = (births[:, 0] >= t0) & (births[:, 0] <= t1) & (births[:, 1] > apex[0])
     if edges is not None:
-        keep &= (ev[:, 2] > edges[0] + edge_d * d) & (ev[:, 1] < edges[1] - edge_d * d)
-    inwin = ev[keep]
+        keep &= (births[:, 2] > edges[0] + edge_d * d) & (births[:, 1] < edges[1] - edge_d * d)
+    births = births[keep]
+    groups, lasting = events_from_births(births, d, pair_dt=pair_dt, min_life=min_life)
+    in_events = np.concatenate(groups) if groups else np.zeros(0, np.int64)
     win = [f for f in frames if t0 <= f["t"] <= t1]
     if not win:
         raise UserError(f"No frame lies in the averaging window [{t0:.4g}, {t1:.4g}] s; widen it.")
-    use_events = method == "events" or (method == "auto" and len(inwin) >= MIN_EVENTS)
+    use_events = method == "events" or (method == "auto" and len(in_events) >= MIN_BIRTHS)
     if use_events:
-        if len(inwin) == 0:
+        if len(in_events) == 0:
             raise UserError(f"No isolation events downstream of the crest between t = {t0:.4g} and "
-                            f"{t1:.4g} s (of {len(ev)} in the run); run the case longer, widen the "
-                            f"averaging window or use method='intact'.")
-        xb, yb = inwin[:, 1].mean(), inwin[:, 2].mean()
+                            f"{t1:.4g} s ({len(births)} isolations there, {int(lasting.sum())} of them "
+                            f"lasting {min_life:g} s); run the case longer, widen the averaging window "
+                            f"or use method='intact'.")
+        xb, yb = births[in_events, 1:3].mean(0)
     else:
         tips = [intact_tip(f, apex[0]) for f in win]
         tips = np.array([p for p in tips if p is not None]).reshape(-1, 2)
@@ -305,11 +369,13 @@ def breakup_from_frames(frames: list[dict], apex: tuple[float, float], t_window=
             poly = np.vstack([[xa, y_start], np.column_stack([xs, ys])])
             x_fws = _arc_to_nearest(poly, np.array([xb, yb]))
     return {"x": float(xb), "y": float(yb), "U_s": U_s, "theta": theta, "x_fws": x_fws,
-            "t_window": [t0, t1], "n_events": int(len(inwin))}
+            "t_window": [t0, t1], "n_events": len(groups), "n_births": int(len(in_events)),
+            "method": "events" if use_events else "intact"}
 
 
 def compute_breakup(run_dir: str | Path, t_window=None, *, apex=None, radius_d: float = 5.0,
-                    along: str = "centre", method: str = "events", edge_d: float = 3.0) -> dict:
+                    along: str = "centre", method: str = "events", edge_d: float = 3.0,
+                    pair_dt: float = PAIR_DT, min_life: float = MIN_LIFE) -> dict:
     """Breakup point, ``U_s``, ``theta`` and ``x_fws`` of a run folder (module docstring).
 
     Parameters
@@ -335,7 +401,7 @@ def compute_breakup(run_dir: str | Path, t_window=None, *, apex=None, radius_d: 
     if "info_y_outflow" in info and "info_x_outflow" in info:
         edges = (float(info["info_y_outflow"]), float(info["info_x_outflow"]))
     return breakup_from_frames(frames, apex, t_window, radius_d=radius_d, along=along, method=method,
-                               edges=edges, edge_d=edge_d)
+                               edges=edges, edge_d=edge_d, pair_dt=pair_dt, min_life=min_life)
 
 
 def write_breakup(run_dir: str | Path, t_window=None, **kw) -> Path:
@@ -344,6 +410,14 @@ def write_breakup(run_dir: str | Path, t_window=None, **kw) -> Path:
     path = Path(run_dir) / "breakup.json"
     io.write_text_atomic(path, json.dumps({k: result[k] for k in KEYS}, indent=2) + "\n")
     return path
+
+
+def how_placed(r: dict) -> str:
+    """How a :func:`compute_breakup` result was placed, in words (for run summaries)."""
+    counts = f"{r['n_births']} isolations in {r['n_events']} events"
+    if r["method"] == "events":
+        return f"the mean of {counts}"
+    return f"the intact sheet's mean tip ({counts}; the events need {MIN_BIRTHS})"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -369,10 +443,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     r = json.loads(path.read_text())
-    by_events = args.method == "events" or (args.method == "auto" and r["n_events"] >= MIN_EVENTS)
-    how = (f"{r['n_events']} events" if by_events else
-           f"the intact sheet's mean tip ({r['n_events']} events)")
-    print(f"breakup point ({r['x']:.4f}, {r['y']:.4f}) m from {how} in "
+    print(f"breakup point ({r['x']:.4f}, {r['y']:.4f}) m from {how_placed(r)} in "
           f"[{r['t_window'][0]:.3g}, {r['t_window'][1]:.3g}] s: U_s = {r['U_s']:.3f} m/s, "
           f"theta = {r['theta']:.1f} deg, x_fws = {r['x_fws']:.4f} m -> {path}")
     return 0

@@ -310,10 +310,12 @@ def test_sharp_corners_get_duplicated_vertices_with_their_faces_normals():
 def test_scene_layers_and_bead_count():
     from mistviz.build import build_scene
 
+    from mistviz.geometry.fragments import FragmentParams
+
     pos, label = breaking_jet()
     snap = snapshot(pos, label)
     with pytest.warns(UserWarning, match="fallback"):
-        sc = build_scene(snap)
+        sc = build_scene(snap, fragment_params=FragmentParams(rows=0))   # every body full depth
     assert sc.layers == LAYERS and sc.layer_names() == ["outline", "slab", "beads", "mist"]
     n_surf = int((label == 1).sum())
     beads = sc.spheres[0]
@@ -326,11 +328,50 @@ def test_scene_layers_and_bead_count():
     assert z.std(axis=0).min() > 0.05 * depth / 8              # jittered, not a grid
     xy = beads.centers[:, :2].reshape(n_surf, 8, 2) - pos[label == 1][:, None, :]
     assert np.abs(xy).max() <= 0.1 * D + 1e-12
-    sc3 = build_scene(snap, layers=("beads",), bead_rows=3)
+    sc3 = build_scene(snap, layers=("beads",), bead_rows=3, fragment_params=FragmentParams(rows=0))
     assert sc3.spheres[0].centers.shape == (n_surf * 3, 3) and sc3.layer_names() == ["beads"]
     slab = sc.meshes[1]
     assert np.ptp(slab.points[:, 2]) == pytest.approx(40 * D)
     assert slab.material.ior == pytest.approx(1.33)
+
+
+def test_fragments_are_drawn_as_short_pieces_across_the_slab():
+    """The 2 x 3 drops of the breaking jet are fragments: each is extruded in 4
+    pieces (one per row) no longer than 0.65 of the row spacing that never
+    touch, its beads lie inside its pieces, and the sheet (the largest body)
+    still spans the whole depth; with rows = 0 every body spans it (the paper)."""
+    from mistviz.build import build_scene
+    from mistviz.geometry.fragments import FragmentParams, piece_spans, split_bodies
+
+    pos, label = breaking_jet()
+    water = label < 2
+    frags = split_bodies(pos[water], D, FragmentParams())
+    assert sorted(len(f) for f in frags) == [6, 6, 6, 6]
+    assert split_bodies(pos[water], D, FragmentParams(max_size=6)) == []     # 6 is not under 6
+    assert split_bodies(pos[water], D, FragmentParams(rows=0)) == []
+    snap = snapshot(pos, label)
+    sc = build_scene(snap, layers=("slab", "beads"))
+    depth, dz = 40 * D, 10 * D
+    slab, beads = sc.meshes[0], sc.spheres[0]
+    sheet = slab.points[:, 0] < 40 * D
+    assert np.ptp(slab.points[sheet, 2]) == pytest.approx(depth)
+    for k in range(4):
+        x0 = (43 + 5 * k) * D
+        sel = (slab.points[:, 0] > x0 - D) & (slab.points[:, 0] < x0 + 2 * D)
+        z = np.unique(np.round(slab.points[sel, 2] / D, 9))
+        assert len(z) == 8                                    # 4 pieces, two caps each
+        spans = piece_spans(int(snap["id"][water][frags[k]].min()), 6, D, depth, FragmentParams())
+        ends = np.sort(np.concatenate([spans[:, 0] - spans[:, 1] / 2, spans[:, 0] + spans[:, 1] / 2]))
+        assert np.allclose(z * D, ends, atol=1e-12)
+        assert np.all(np.diff(ends) > 0)                      # pieces in order, never touching
+        assert np.all((spans[:, 1] >= D) & (spans[:, 1] <= 0.65 * dz + 1e-15))
+        bz = beads.centers[(beads.centers[:, 0] > x0 - D) & (beads.centers[:, 0] < x0 + 2 * D), 2]
+        inside = np.abs(bz[:, None] - spans[None, :, 0]) <= spans[None, :, 1] / 2
+        assert len(bz) and inside.any(axis=1).all()
+    # the volume of a piece is its outline area times its length
+    full = build_scene(snap, layers=("slab",), fragment_params=FragmentParams(rows=0)).meshes[0]
+    assert np.ptp(full.points[~(full.points[:, 0] < 40 * D), 2]) == pytest.approx(depth)
+    assert signed_volume(slab.points, slab.faces) < signed_volume(full.points, full.faces)
 
 
 def test_same_seed_same_scene_other_seed_other_jitter():

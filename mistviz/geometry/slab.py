@@ -154,7 +154,7 @@ def extrude_body(exterior, holes, depth: float, *, crease: float = 60.0):
     return np.concatenate(pts), np.concatenate(faces).astype(np.int64), np.concatenate(nrm)
 
 
-def _merge(parts):
+def merge_meshes(parts):
     pts, faces, nrm, off = [], [], [], 0
     for p, f, n in parts:
         pts.append(p)
@@ -182,7 +182,7 @@ def slab_mesh(bodies, depth: float, *, crease: float = 60.0):
             parts.append(extrude_body(ext, holes, depth, crease=crease))
         except ValueError as exc:
             warnings.warn(f"water body {i} left out of the slab: {exc}", RuntimeWarning, stacklevel=2)
-    return _merge(parts)
+    return merge_meshes(parts)
 
 
 def outline_mesh(bodies):
@@ -200,7 +200,7 @@ def outline_mesh(bodies):
             warnings.warn(f"water body {i} left out of the outline: {exc}", RuntimeWarning, stacklevel=2)
             continue
         parts.append((np.column_stack([P2, np.zeros(len(P2))]), tri, np.tile([0.0, 0.0, 1.0], (len(P2), 1))))
-    return _merge(parts)
+    return merge_meshes(parts)
 
 
 def signed_volume(points: np.ndarray, faces: np.ndarray) -> float:

@@ -598,7 +598,7 @@ def finalize(out, cfg: Config, summary) -> str:
     mean tip of the intact sheet. A run with no water downstream of the crest
     in the window writes no ``breakup.json`` and says so.
     """
-    from ..breakup import MIN_EVENTS, write_breakup
+    from ..breakup import how_placed, write_breakup
 
     window = averaging_window(cfg)
     lines = []
@@ -625,9 +625,7 @@ def finalize(out, cfg: Config, summary) -> str:
         path = write_breakup(out, window, method="auto")
         import json
         r = json.loads(Path(path).read_text())
-        how = (f"the mean of {r['n_events']} isolation events" if r["n_events"] >= MIN_EVENTS else
-               f"the intact sheet's mean tip ({r['n_events']} isolation events, under {MIN_EVENTS})")
-        lines.append(f"breakup point ({r['x']:.3f}, {r['y']:.3f}) m from {how}: "
+        lines.append(f"breakup point ({r['x']:.3f}, {r['y']:.3f}) m from {how_placed(r)}: "
                      f"U_s = {r['U_s']:.3f} m/s, theta = {r['theta']:.1f} deg, x_fws = {r['x_fws']:.3f} m "
                      f"-> {path}")
     except UserError as exc:
