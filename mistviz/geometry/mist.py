@@ -29,14 +29,15 @@ Cloud of one isolated particle
    frame, so a cloud does not flicker in an animation. Each drawn point
    stands for ``weight * N / m`` real droplets (``N`` stored, ``m`` drawn), so
    each row represents the ``N * weight`` droplets of one cloud.
-7. Extent (``extent=(d, dz)``, as :func:`mistviz.build.build_scene` gives
-   it): each mist point is further offset by a point drawn uniformly from
-   the water the particle stands for, a disc of diameter ``d`` in the plane
-   and its row's share ``dz = D / rows`` of the depth, so that a young cloud
-   (the SPS spread is under a millimetre at first) fills the particle's own
-   volume instead of one grid cell, where it read as a hard white dot, and
-   the rows join into a band across the slab. Drawn from the same hash of
-   id, row and point as step 6, so it does not flicker either.
+7. Extent (``extent=(d, dz)``; :func:`mistviz.build.build_scene` gives
+   ``(d, d)``): each mist point is further offset by a point drawn uniformly
+   from the water the particle stands for, a disc of diameter ``d`` in the
+   plane and ``dz`` across the span, so that a young cloud (the SPS spread
+   is under a millimetre at first) fills the particle's own volume instead
+   of one grid cell, where it read as a hard white dot. (With ``dz = D /
+   rows`` the rows join into a band across the slab; drawn so, the clouds
+   of the broken jet read as white bars.) Drawn from the same hash of id,
+   row and point as step 6, so it does not flicker either.
 
 Fallback without ``mist.npz``: an isotropic Gaussian cloud (:func:`fallback_clouds`)
 of standard deviation ``sqrt(2 K a)`` per axis, ``K = 5e-4 m^2/s`` (a turbulent
