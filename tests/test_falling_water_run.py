@@ -2,7 +2,7 @@
 
 The run: d = 2 cm (H_d = 4 d), a tank 0.3 m long whose piston rises at
 0.167 m/s, the water starting near the head the coarse crest settles to
-(``level0 = 1.2 H_d``), 0.8 s simulated (800 steps, about a minute on 2 idle
+(``level0 = 1.2 H_d``), 0.8 s simulated (800 steps, about 7 s on 2 idle
 cores). Tiers and tolerances:
 
 * Discharge: over the window [0.4, 0.8] s (after the start-up surge) the
@@ -22,6 +22,14 @@ cores). Tiers and tolerances:
   output (exact), and particles did leave through the outflow.
 * Stability: every frame is finite and no fluid particle is faster than 1.5
   times the free-fall speed from the tank level to the outflow level.
+* Breakup point: stable under a change of the averaging window. Between
+  the halves [0.4, 0.6] and [0.6, 0.8] s of the window (``method="auto"``,
+  which takes the intact sheet's tip here: 2 to 6 isolations in events, not
+  the 20 the events need) the point moves by under 1 d (measured 0.35 d),
+  ``U_s`` by under 10 % (3.5 %), the angle by under 3 deg (0.5) and
+  ``x_fws`` by under 1 d (0.2 d); the point lies on the nappe, downstream of
+  the apex and above the outflow level. The mean of the few events alone
+  moved by 4.5 d between the same halves.
 * The gallery plot of the run's last frame counts the labels of the frame
   exactly and draws them (the surface colour covers some pixels).
 """
@@ -69,6 +77,26 @@ def test_discharge_over_the_crest_matches_q(coarse_run):
         assert tuple(json.loads(bj.read_text())) == KEYS
     else:
         assert "no breakup.json" in summary.notes
+
+
+def test_breakup_point_is_stable_under_a_change_of_window(coarse_run):
+    from sim.breakup import compute_breakup
+
+    cfg, out, summary = coarse_run
+    a = compute_breakup(out, (0.4, 0.6), method="auto")
+    b = compute_breakup(out, (0.6, 0.8), method="auto")
+    print(f"breakup point, halves of the window: ({a['x']:.3f}, {a['y']:.3f}) and ({b['x']:.3f}, "
+          f"{b['y']:.3f}) m, U_s {a['U_s']:.2f} / {b['U_s']:.2f} m/s, theta {a['theta']:.1f} / "
+          f"{b['theta']:.1f} deg, x_fws {a['x_fws']:.3f} / {b['x_fws']:.3f} m ({a['method']}, {b['method']})")
+    d = cfg.d
+    assert np.hypot(a["x"] - b["x"], a["y"] - b["y"]) < d
+    assert abs(a["U_s"] / b["U_s"] - 1) < 0.10
+    assert abs(a["theta"] - b["theta"]) < 3.0
+    assert abs(a["x_fws"] - b["x_fws"]) < d
+    import tomllib
+    info = tomllib.loads((out / "run.toml").read_text())
+    for r in (a, b):
+        assert r["x"] > info["info_apex_x"] and info["info_y_outflow"] < r["y"] < info["info_apex_y"]
 
 
 def test_mass_is_conserved_up_to_the_outflow(coarse_run):
