@@ -50,7 +50,6 @@ import numpy as np
 from sim.errors import UserError
 from sim.state import BULK, FLUID, ISOLATED, SURFACE
 
-from .geometry.fragments import piece_spans
 from .scene import LAYERS, MIST, WATER, Background, Camera, Light, MeshLayer, Scene, SphereLayer, VolumeLayer
 
 
@@ -146,52 +145,55 @@ def build_scene(snap, *, layers=LAYERS, mist=None, depth_factor: float = 40.0, b
 
     meshes, spheres, volumes = [], [], []
     box = [pos[fluid] if fluid.any() else pos]
-    frags = []
-    if "slab" in layers or "beads" in layers:
-        from .geometry.fragments import FragmentParams, split_bodies
+    bodies, whole, frags, spans, members = [], [], [], [], []
+    if "outline" in layers or "slab" in layers or "beads" in layers:
+        from .geometry.fragments import FragmentParams, inside, piece_spans, split_fragments
+        from .geometry.outline import body_area, fluid_outline
 
         fprm = fragment_params or FragmentParams()
+        if "outline" in layers or "slab" in layers or fprm.rows > 0:
+            bodies = fluid_outline(pos[water], d, outline_params)
+        whole, frags = split_fragments(bodies, d, fprm)
         w_idx = np.flatnonzero(water)
-        frags = [w_idx[f] for f in split_bodies(pos[water], d, fprm)]
-    in_frag = np.zeros(len(pos), bool)
-    for f in frags:
-        in_frag[f] = True
-    spans = [piece_spans(int(data["id"][f].min()), len(f), d, depth, fprm, seed) for f in frags] if frags else []
-    if "outline" in layers or "slab" in layers:
-        from .geometry.outline import fluid_outline
-        from .geometry.slab import extrude_body, merge_meshes, outline_mesh, slab_mesh
+        for b in frags:
+            m = w_idx[inside(b, pos[water])]
+            key = int(data["id"][m].min()) if len(m) else int(round(b[0][:, 0].mean() / d))
+            members.append(m)
+            spans.append(piece_spans(key, body_area(b), d, depth, fprm, seed))
+    if bodies and "outline" in layers:
+        from .geometry.slab import outline_mesh
 
-        bodies = fluid_outline(pos[water], d, outline_params)
-        if bodies and "outline" in layers:
-            p, f, n = outline_mesh(bodies)
-            meshes.append(MeshLayer("outline", p, f, WATER, n))
-        if "slab" in layers:
-            whole = fluid_outline(pos[water & ~in_frag], d, outline_params) if frags else bodies
-            parts = [slab_mesh(whole, depth)] if whole else []
-            for f, sp in zip(frags, spans):
-                for ext, holes in fluid_outline(pos[f], d, outline_params):
-                    for zc, L in sp:
-                        try:
-                            p, fc, n = extrude_body(ext, holes, L)
-                        except ValueError:
-                            continue      # a sliver VTK cannot triangulate
-                        parts.append((p + np.array([0.0, 0.0, zc]), fc, n))
-            if parts:
-                p, f, n = merge_meshes(parts)
-                meshes.append(MeshLayer("slab", p, f, WATER, n))
-        for ext, _ in bodies:
-            box.append(ext)
+        p, f, n = outline_mesh(bodies)
+        meshes.append(MeshLayer("outline", p, f, WATER, n))
+    if bodies and "slab" in layers:
+        from .geometry.slab import extrude_body, merge_meshes, slab_mesh
+
+        parts = [slab_mesh(whole, depth)] if whole else []
+        for (ext, holes), sp in zip(frags, spans):
+            for zc, L in sp:
+                try:
+                    p, fc, n = extrude_body(ext, holes, L)
+                except ValueError:
+                    continue      # a sliver VTK cannot triangulate
+                parts.append((p + np.array([0.0, 0.0, zc]), fc, n))
+        p, f, n = merge_meshes(parts)
+        if len(f):
+            meshes.append(MeshLayer("slab", p, f, WATER, n))
+    for ext, _ in bodies:
+        box.append(ext)
     if "beads" in layers and surface.any():
         from .geometry.beads import bead_centers
 
-        main = surface & ~in_frag
-        c = [bead_centers(pos[main], data["id"][main], d, depth, rows=bead_rows, seed=seed)]
-        for f, sp in zip(frags, spans):
-            s_idx = f[surface[f]]
+        main = surface.copy()
+        c = []
+        for m, sp in zip(members, spans):
+            s_idx = m[surface[m]]
+            main[s_idx] = False
             for k, (zc, L) in enumerate(sp):
                 nb = max(1, int(round(bead_rows * L / depth)))
                 ids = data["id"][s_idx].astype(np.int64) * 64 + k
                 c.append(bead_centers(pos[s_idx], ids, d, L, rows=nb, seed=seed) + np.array([0.0, 0.0, zc]))
+        c.insert(0, bead_centers(pos[main], data["id"][main], d, depth, rows=bead_rows, seed=seed))
         spheres.append(SphereLayer("beads", np.concatenate(c), 0.5 * d, WATER))
     if "mist" in layers and iso.any():
         from .geometry import mist as gm

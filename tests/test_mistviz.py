@@ -341,36 +341,37 @@ def test_fragments_are_drawn_as_short_pieces_across_the_slab():
     touch, its beads lie inside its pieces, and the sheet (the largest body)
     still spans the whole depth; with rows = 0 every body spans it (the paper)."""
     from mistviz.build import build_scene
-    from mistviz.geometry.fragments import FragmentParams, piece_spans, split_bodies
+    from mistviz.geometry.fragments import FragmentParams, inside, piece_spans, split_fragments
 
     pos, label = breaking_jet()
     water = label < 2
-    frags = split_bodies(pos[water], D, FragmentParams())
-    assert sorted(len(f) for f in frags) == [6, 6, 6, 6]
-    assert split_bodies(pos[water], D, FragmentParams(max_size=6)) == []     # 6 is not under 6
-    assert split_bodies(pos[water], D, FragmentParams(rows=0)) == []
+    bodies = fluid_outline(pos[water], D)
+    whole, frags = split_fragments(bodies, D, FragmentParams())
+    assert len(whole) == 1 and len(frags) == 4
+    assert [len(inside(b, pos[water])) for b in frags] == [6, 6, 6, 6]
+    assert split_fragments(bodies, D, FragmentParams(max_area=5.0))[1] == []   # drops of about 8 d^2
+    assert split_fragments(bodies, D, FragmentParams(rows=0))[1] == []
     snap = snapshot(pos, label)
     sc = build_scene(snap, layers=("slab", "beads"))
     depth, dz = 40 * D, 10 * D
     slab, beads = sc.meshes[0], sc.spheres[0]
     sheet = slab.points[:, 0] < 40 * D
     assert np.ptp(slab.points[sheet, 2]) == pytest.approx(depth)
-    for k in range(4):
-        x0 = (43 + 5 * k) * D
+    for b in frags:
+        m = inside(b, pos[water])
+        x0 = pos[water][m, 0].min()
+        spans = piece_spans(int(snap["id"][water][m].min()), body_area(b), D, depth, FragmentParams())
         sel = (slab.points[:, 0] > x0 - D) & (slab.points[:, 0] < x0 + 2 * D)
-        z = np.unique(np.round(slab.points[sel, 2] / D, 9))
-        assert len(z) == 8                                    # 4 pieces, two caps each
-        spans = piece_spans(int(snap["id"][water][frags[k]].min()), 6, D, depth, FragmentParams())
+        z = np.unique(np.round(slab.points[sel, 2], 12))
         ends = np.sort(np.concatenate([spans[:, 0] - spans[:, 1] / 2, spans[:, 0] + spans[:, 1] / 2]))
-        assert np.allclose(z * D, ends, atol=1e-12)
-        assert np.all(np.diff(ends) > 0)                      # pieces in order, never touching
+        assert len(z) == 8 and np.allclose(z, ends, atol=1e-12)   # 4 pieces, two caps each
+        assert np.all(np.diff(ends) > 0)                          # in order, never touching
         assert np.all((spans[:, 1] >= D) & (spans[:, 1] <= 0.65 * dz + 1e-15))
         bz = beads.centers[(beads.centers[:, 0] > x0 - D) & (beads.centers[:, 0] < x0 + 2 * D), 2]
-        inside = np.abs(bz[:, None] - spans[None, :, 0]) <= spans[None, :, 1] / 2
-        assert len(bz) and inside.any(axis=1).all()
-    # the volume of a piece is its outline area times its length
+        assert len(bz) and (np.abs(bz[:, None] - spans[None, :, 0]) <= spans[None, :, 1] / 2).any(axis=1).all()
+    # the paper's extrusion: every body over the whole depth, and more water drawn
     full = build_scene(snap, layers=("slab",), fragment_params=FragmentParams(rows=0)).meshes[0]
-    assert np.ptp(full.points[~(full.points[:, 0] < 40 * D), 2]) == pytest.approx(depth)
+    assert np.ptp(full.points[full.points[:, 0] > 42 * D, 2]) == pytest.approx(depth)
     assert signed_volume(slab.points, slab.faces) < signed_volume(full.points, full.faces)
 
 
