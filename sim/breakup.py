@@ -62,7 +62,7 @@ highest wall particle within ``d`` of ``x = 0``.
 int, "n_births": int, "method": "events" | "intact"}`` (``n_events`` and
 ``n_births``: the events in the window and the isolations in them, whichever
 method placed the point; ``method``: the one that did). Command line: ``python -m sim.breakup RUN_DIR [--t0 T0] [--t1 T1]
-[--method events|intact|auto]`` (default ``auto``).
+[--method events|intact|auto] [--min-life S] [--pair-dt S]`` (default ``auto``).
 
 References
 ----------
@@ -430,6 +430,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--t1", type=float, help="end of the averaging window (s)")
     ap.add_argument("--method", choices=METHODS, default="auto",
                     help="events (the paper's), intact (end of the intact sheet) or auto (default)")
+    ap.add_argument("--min-life", type=float, default=MIN_LIFE,
+                    help=f"shortest isolation that counts (s, default {MIN_LIFE})")
+    ap.add_argument("--pair-dt", type=float, default=PAIR_DT,
+                    help=f"most time between two isolations of one event (s, default {PAIR_DT})")
     args = ap.parse_args(argv)
     try:
         win = None
@@ -438,7 +442,10 @@ def main(argv: list[str] | None = None) -> int:
             t_last = io.read_snapshot(frames[-1])["t"] if frames else 0.0
             win = (args.t0 if args.t0 is not None else 0.5 * t_last,
                    args.t1 if args.t1 is not None else t_last)
-        path = write_breakup(args.run_dir, win, method=args.method)
+        if args.min_life < 0 or args.pair_dt < 0:
+            raise UserError("--min-life and --pair-dt are times and cannot be negative; give 0 or more.")
+        path = write_breakup(args.run_dir, win, method=args.method, min_life=args.min_life,
+                             pair_dt=args.pair_dt)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
