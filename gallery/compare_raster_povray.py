@@ -40,6 +40,10 @@ DIFF_GAIN = 4.0
 WATER_LEVEL = 6  # grey levels: a pixel the water changes, against the background-only render
 
 
+#: the look of the run's stills (mistviz.build.look), as the demo's stills
+LOOK = "glassy"
+
+
 def main(argv=None) -> int:
     from sim.errors import UserError
 
@@ -84,7 +88,7 @@ def run(args) -> int:
     if args.test_scene:
         scene, what = fixed_scene(LAYERS), "fixed test scene"
     else:
-        from mistviz.build import scene_for_run
+        from mistviz.build import look, scene_for_run
 
         run_dir = Path(args.run_dir)
         if not run_dir.is_dir() or not list_frames(run_dir):
@@ -92,7 +96,7 @@ def run(args) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             frame = args.frame if args.frame == "last" else int(args.frame)
-            scene = scene_for_run(run_dir, frame=frame, layers=LAYERS)
+            scene = scene_for_run(run_dir, frame=frame, layers=LAYERS, **look(LOOK))
         what = f"{run_dir.name} t = {scene.t:.3g} s"
     size = QUICK_SIZE if args.quick else SIZE
     out = Path(args.out)

@@ -80,7 +80,7 @@ def main(argv=None) -> int:
     tag = "_quick" if args.quick else ""
     raster = out / f"falling_water_raster{tag}.png"
     pov = out / f"falling_water_povray{tag}.png"
-    common = ["--frame", "last", "--width", str(w), "--height", str(h)]
+    common = ["--frame", "last", "--width", str(w), "--height", str(h), "--look", "glassy"]
     _run([py, "-m", "mistviz", "render", run, "--backend", "raster", "--out", raster, *common])
     _run([py, "-m", "mistviz", "render", run, "--backend", "povray", "--quality", "draft",
           "--out", pov, *common])

@@ -41,10 +41,10 @@ QUICK_SIZE, QUICK_QUALITY = (160, 90), "draft"
 BACKENDS = ("raster", "povray")
 JET_UPSTREAM = 0.15          # m of the tank shown upstream of the crest apex (view "jet")
 JET_ABOVE = 0.1              # m shown above the apex
-#: coverage kernel of the outline (d): wider than the default 0.6 so that the
-#: particle-scale jags of the sheet, each extruded 40 d deep, do not streak the
-#: refracting slab (the edge stays d/2 outside the outermost centres)
-OUTLINE_SIGMA = 1.0
+#: the look of the still (mistviz.build.look): "glassy", a smoothed outline
+#: (kernel 1.0 d, 1.5 d moving average: the particle-scale jags of the sheet,
+#: each extruded 40 d deep, otherwise rib the refracting slab) and 2 bead rows
+LOOK = "glassy"
 
 
 def main(argv=None) -> int:
@@ -70,8 +70,7 @@ def run(args) -> int:
 
     from mistviz.backends import render
     from mistviz.backends.common import read_png
-    from mistviz.build import scene_for_run
-    from mistviz.geometry.outline import OutlineParams
+    from mistviz.build import look, scene_for_run
     from sim.errors import UserError
     from sim.io import list_frames
 
@@ -86,8 +85,7 @@ def run(args) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         camera = _jet_camera(run_dir, frame, size) if args.view == "jet" else None
-        scene = scene_for_run(run_dir, frame=frame, layers=LAYERS, camera=camera,
-                              outline_params=OutlineParams(sigma=OUTLINE_SIGMA))
+        scene = scene_for_run(run_dir, frame=frame, layers=LAYERS, camera=camera, **look(LOOK))
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     images, times = {}, {}

@@ -233,6 +233,28 @@ def build_scene(snap, *, layers=LAYERS, mist=None, depth_factor: float = 40.0, b
                  d=d, t=float(data.get("t", 0.0)), layers=layers)
 
 
+def look(name: str) -> dict:
+    """Keyword arguments of :func:`build_scene` for a named look.
+
+    ``default``: the defaults (outline kernel 0.6 d, 8 bead rows).
+    ``glassy``: the sheet as smooth glass, for stills of a nappe: outline
+    kernel 1.0 d and a 1.5 d moving average along the outline (the jags of
+    the particle scale otherwise extrude into ribs across the slab), 2 bead
+    rows (8 rows of beads read as a crinkled, glittering sheet rather than
+    the paper's "smooth with small surface waves").
+    """
+    from .geometry.outline import OutlineParams
+
+    looks = {"default": {},
+             "glassy": {"outline_params": OutlineParams(sigma=1.0, smooth=1.5), "bead_rows": 2}}
+    if name not in looks:
+        raise UserError(f"Unknown look {name!r}; choose from {', '.join(looks)}.")
+    return dict(looks[name])
+
+
+LOOKS = ("default", "glassy")
+
+
 def scene_for_run(run_dir, frame="last", **kw) -> Scene:
     """The scene of one frame of a run folder.
 

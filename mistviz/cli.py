@@ -77,6 +77,9 @@ def _scene_args(p: argparse.ArgumentParser) -> None:
                    "(default: slab beads mist; none: background only)")
     p.add_argument("--mist", type=Path, metavar="MIST.npz",
                    help="mist cloud file (default: RUN_DIR/mist.npz when it exists)")
+    p.add_argument("--look", choices=("default", "glassy"), default="default",
+                   help="glassy: a smoothed outline and 2 bead rows, the sheet as smooth glass "
+                   "(mistviz.build.look)")
 
 
 def _image_args(p: argparse.ArgumentParser, width: int, height: int) -> None:
@@ -125,7 +128,9 @@ def _check_run_dir(run_dir: str) -> Path:
 
 
 def _scene_kw(args) -> dict:
-    kw = {"layers": tuple(args.layers)}
+    from .build import look
+
+    kw = {"layers": tuple(args.layers), **look(args.look)}
     if args.mist is not None:
         if not args.mist.is_file():
             raise UserError(f"Mist file '{args.mist}' does not exist; write it with "

@@ -174,6 +174,29 @@ def test_disc_outline_single_ccw_polygon_with_the_particle_area():
     assert np.hypot(ext[:, 0], ext[:, 1]).mean() == pytest.approx(R, abs=0.15 * D)
 
 
+def test_outline_smoothing_irons_out_the_jags_and_keeps_the_area():
+    """A lattice disc of radius 10 d: the 1.5 d moving average along the outline
+    cuts the spread of the vertices' radius (the stair steps of the lattice)
+    by more than a third, shrinks the disc by less than smooth^2 d^2 / (2 R)
+    (0.11 d) and keeps the area within 3 % of N d^2."""
+    from mistviz.build import look
+    from mistviz.geometry.outline import OutlineParams
+
+    p = disc(10 * D)
+    plain = fluid_outline(p, D)[0]
+    smooth = fluid_outline(p, D, OutlineParams(smooth=1.5))
+    assert len(smooth) == 1
+    r0, r1 = np.hypot(*plain[0].T), np.hypot(*smooth[0][0].T)
+    assert r1.std() < 0.67 * r0.std()
+    assert 0 < r0.mean() - r1.mean() < 1.5**2 * D * D / (2 * 10 * D)
+    assert abs(body_area(smooth[0]) / (len(p) * D * D) - 1) < 0.03
+    with pytest.raises(ValueError):
+        OutlineParams(smooth=-1.0)
+    assert look("glassy")["outline_params"].smooth == 1.5 and look("default") == {}
+    with pytest.raises(UserError, match="Unknown look"):
+        look("shiny")
+
+
 def test_ring_outline_has_one_clockwise_hole():
     for pos, r_in, area in ((ring_of_rings(), 6 * D, np.pi * (12**2 - 6**2) * D * D),
                             (lattice_ring(), None, None)):

@@ -69,6 +69,11 @@ class OutlineParams:
     simplify : Douglas-Peucker tolerance (d), default 0.02; 0 keeps every
         marching-squares vertex.
     min_area : rings enclosing less than this area (d^2) are dropped, 0.25.
+    smooth : width (d) of a Gaussian moving average of the ring's vertices
+        along the ring, default 0 (off). It irons out the jags of the
+        particle scale, which the pseudo-3D slab extrudes into ribs across
+        the depth; it rounds corners and shrinks a disc of radius ``R`` by
+        about ``smooth^2 d^2 / (2 R)``.
     max_cells : largest coverage grid (nodes), default 2^25 (256 MiB); a wider
         spread of water gets a coarser grid (down to 2 nodes per d, with a
         warning), beyond that a :class:`UserError`.
@@ -80,14 +85,15 @@ class OutlineParams:
     cells_per_d: float = 4.0
     simplify: float = 0.02
     min_area: float = 0.25
+    smooth: float = 0.0
     max_cells: int = 2**25
 
     def __post_init__(self):
         for name in ("sigma", "cutoff", "cells_per_d"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"OutlineParams.{name} must be positive")
-        if self.offset < 0 or self.simplify < 0 or self.min_area < 0:
-            raise ValueError("OutlineParams offset, simplify and min_area must be >= 0")
+        if self.offset < 0 or self.simplify < 0 or self.min_area < 0 or self.smooth < 0:
+            raise ValueError("OutlineParams offset, simplify, min_area and smooth must be >= 0")
 
 
 def edge_level(sigma: float, rc: float, offset: float) -> float:
@@ -179,6 +185,12 @@ def fluid_outline(pos: np.ndarray, d: float, params: OutlineParams | None = None
     for c in contours:
         if len(c) < 4 or not np.array_equal(c[0], c[-1]):
             continue  # open contours cannot occur on the padded grid
+        if prm.smooth > 0:
+            from scipy.ndimage import gaussian_filter1d
+
+            # marching-squares vertices lie about one cell apart: sigma in vertices ~ in cells
+            sm = gaussian_filter1d(c[:-1], prm.smooth * cpd, axis=0, mode="wrap")
+            c = np.vstack([sm, sm[:1]])
         if prm.simplify > 0:
             c = approximate_polygon(c, tolerance=prm.simplify * cpd)  # in grid cells
             if len(c) < 4:
