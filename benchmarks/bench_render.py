@@ -11,7 +11,7 @@ Writes ``benchmarks/out/bench_render.txt`` and ``.json``. Takes 1 to 3 minutes
 (POV-Ray ``final`` most of it).
 
 Usage: ``python benchmarks/bench_render.py [RUN_DIR] [--frame N|last] [--repeat K]
-[--width W --height H]``
+[--width W --height H] [--look default|glassy]``
 """
 
 from __future__ import annotations
@@ -45,16 +45,17 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--width", type=int, default=SIZE[0])
     ap.add_argument("--height", type=int, default=SIZE[1])
+    ap.add_argument("--look", default="default", help="mistviz.build.look name (default, glassy)")
     args = ap.parse_args(argv)
     t = time.perf_counter()
     if args.run_dir:
-        from mistviz.build import scene_for_run
+        from mistviz.build import look, scene_for_run
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             frame = args.frame if args.frame == "last" else int(args.frame)
-            scene = scene_for_run(args.run_dir, frame=frame, layers=LAYERS)
-        what = f"{args.run_dir} t = {scene.t:.3g} s"
+            scene = scene_for_run(args.run_dir, frame=frame, layers=LAYERS, **look(args.look))
+        what = f"{args.run_dir} t = {scene.t:.3g} s, look {args.look}"
     else:
         scene, what = fixed_scene(), "fixed test scene"
     t_scene = time.perf_counter() - t
