@@ -56,13 +56,24 @@ close to the paper's 26,958 - 11,775 = 15,183; the piston then rises at
 nears the crest. The paper's wall count (11,775 at d = 0.5 cm is 0.29 m^2 of
 wall material) implies solid-filled wall blocks; here the walls have the 2 +
 2 layers that the kernels (radius <= 4 d) can see, so the total count is
-lower (``tests/test_falling_water.py`` states how much). The fall of 0.6 m
-(apex to outflow level) is long enough for the nappe (thickness ``q / U``,
-3 particles at 0.5 m of fall) to break up before it leaves the domain, as in
-the paper, where breakup follows right after the crest. Reynolds number
-``q / nu = 5.0e4`` (the paper's 5.11e4 corresponds to ``nu = 0.978e-6``).
+lower (``tests/test_falling_water.py`` states how much). The fall is 0.6 m
+(apex to outflow level). Where the nappe breaks up in this 2D model is set
+by the resolution, not by physics: the sheet (thickness ``q / U``) parts
+where it has thinned to a few particle diameters. At ``d = 1 cm`` (preset
+``quick``) the breakup point lies 0.33 m below the tank level, where ``q /
+U_s = 2.0 d``; at ``d = 0.5 cm`` (preset ``paper``) the intact sheet ends
+0.62 m below it, 14 cm above the outflow level, where ``q / U_s = 3.1 d``
+(the removal at the outflow level may take part there); with a 1.2 m fall
+at ``d = 1 cm`` the intact sheet ended at the same distance along the jet
+as with 0.6 m. A 2D sheet has no capillary instability and the solver
+sheds no particles by noise; the paper's breakup "right after the crest"
+is not reproduced at its resolution. Overflow nappes of this discharge do break up, but further
+down: Horeni's (1956) break-up length of overflow nappes, ``L_b ~ 6
+q^0.32`` (SI, as quoted in the literature on free-falling jets), is 2.3 m
+for ``q = 0.05 m^2/s``, four times this fall. Reynolds number ``q / nu =
+5.0e4`` (the paper's 5.11e4 corresponds to ``nu = 0.978e-6``).
 
-Measured, preset ``quick`` (3 s, 6,091 steps, 67 s of wall time on 2
+Measured, preset ``quick`` (3 s, 6,091 steps, 67-87 s of wall time on 2
 cores; ``tests/test_falling_water_run.py`` runs a coarser, shorter scene):
 steady from 1.5 s; the discharge over the crest, counted from particles
 crossing ``x = 0``, is 0.0501 m^2/s over [1.5, 3] s (+0.1 %; 0.0495-0.0501
@@ -70,14 +81,16 @@ in runs of the same preset with earlier solver settings); the head settles
 at 0.089 +- 0.001 m = 1.11 H_d, so the discharge coefficient of the crest
 at d = 1 cm is q / H^1.5 = 1.89 m^0.5/s against the WES 2.22; fluid plus
 removed particles stay at the initial 2,864; no fluid particle is faster
-than 3.75 m/s (free fall from the tank level: 3.8 m/s). Preset ``paper``
-(3 s, 60,195 steps): 0.0514 m^2/s over [1.5, 3] s (+2.8 %), head 0.086 +-
-0.004 m (the long tank sloshes), 15,261 fluid = 10,145 left + 5,116
-removed; 27 ms a step once the jet has formed, 9.1 min per simulated
-second. At both resolutions the nappe stays intact down to near the
-outflow level (0-4 isolation events in [1.5, 3] s), so ``breakup.json``
-comes from the intact sheet's tip (:mod:`sim.breakup`), which moves by
-3-5 cm between runs with different solver settings.
+than 3.75 m/s (free fall from the tank level: 3.8 m/s); breakup point
+(0.224, 0.349) m from 20 isolations in 7 events, the intact sheet's mean
+tip 1.2 cm from it. Preset ``paper`` (3 s, 60,195 steps, 3,065 s of wall
+time, 17 min per simulated second, part of it on a machine shared with
+other work; 43 ms a step at t = 1.3 s with 15,653 particles, 33 ms at t =
+3 s with 12,136): 0.0495 m^2/s over [1.5, 3] s (-0.9 %; 0.0514 with the
+Jacobi-preconditioned solver), head 0.086 +- 0.004 m (the long tank
+sloshes), 15,261 fluid = 10,108 left + 5,153 removed; 14 isolations in 7
+events in [1.5, 3] s, so ``breakup.json`` comes from the intact sheet's
+tip (:mod:`sim.breakup`), (0.309, 0.137) m, 14 cm above the outflow level.
 
 Solver default changed for this scene: ``sigma = 0.0728 N/m`` (water at
 20 C; the paper's eq. (1) has surface tension). The solver's collision
