@@ -85,6 +85,7 @@ def _one_sentence_error(err: str) -> str:
     (["render", "{run}", "--width", "5", "--out", "{tmp}/a.png"], "out of range"),
     (["animate", "{run}", "--out", "{tmp}/a.png"], "must end in .mp4"),
     (["animate", "{run}", "--width", "65", "--out", "{tmp}/a.mp4"], "even width"),
+    (["render", "{run}", "--look", "shiny", "--out", "{tmp}/a.png"], "invalid choice: 'shiny'"),
 ])
 def test_bad_input_is_one_sentence_and_exit_2(argv, expect, run_dir, tmp_path, capsys):
     argv = [a.format(tmp=tmp_path, run=run_dir) for a in argv]
@@ -92,6 +93,24 @@ def test_bad_input_is_one_sentence_and_exit_2(argv, expect, run_dir, tmp_path, c
     assert rc == 2
     assert expect in _one_sentence_error(err)
     assert not list(tmp_path.glob("a.*"))
+
+
+def test_show_without_a_display_says_so(run_dir, monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    rc, _, err = _cli(["show", run_dir], capsys)
+    assert rc == 2 and "No display" in _one_sentence_error(err)
+
+
+def test_glassy_look_draws_the_same_frame_with_fewer_beads(run_dir, tmp_path, capsys):
+    from mistviz.build import look, scene_for_run
+
+    default = scene_for_run(run_dir, frame="last", layers=("slab", "beads"))
+    glassy = scene_for_run(run_dir, frame="last", layers=("slab", "beads"), **look("glassy"))
+    assert len(glassy.spheres[0].centers) * 4 == len(default.spheres[0].centers)   # 2 rows, not 8
+    rc, _, _ = _cli(["render", run_dir, "--look", "glassy", "--width", "64", "--height", "48",
+                     "--out", tmp_path / "g.png"], capsys)
+    assert rc == 0 and read_png(tmp_path / "g.png").shape[:2] == (48, 64)
 
 
 def test_missing_povray_exits_2_with_the_install_command(run_dir, tmp_path):
