@@ -264,12 +264,13 @@ class MPSScheme:
             u_src[moving, 1] -= cfg.g * dt
         else:
             r_src, u_src = r_star, u_star
-        n_cls, asym, nfluid = ops.density_asymmetry(r_src, kind, nbs[0], nbs[1], re_n, self.cls_wk, d, active)
-        lab = labels_from_density(kind, n_cls, asym, nfluid, self.n0, self.classify_params)
         if self.wk == self.cls_wk:
+            n_cls, asym, nfluid = ops.density_asymmetry(r_src, kind, nbs[0], nbs[1], re_n, self.cls_wk, d, active)
             n_star = n_cls
-        else:
-            n_star = ops.density_asymmetry(r_src, kind, nbs[0], nbs[1], re_n, self.wk, d, active)[0]
+        else:   # the classifier's weight and the solver's, in one pass
+            n_cls, asym, nfluid, n_star = ops.density_asymmetry_two(r_src, kind, nbs[0], nbs[1], re_n,
+                                                                    self.cls_wk, self.wk, d, active)
+        lab = labels_from_density(kind, n_cls, asym, nfluid, self.n0, self.classify_params)
         fluid_unknown = fluid & (lab != SURFACE) & (lab != ISOLATED)
         if mirror:
             unknown = fluid_unknown

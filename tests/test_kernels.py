@@ -94,3 +94,21 @@ def test_flat_surface_is_one_particle_thick_and_a_lone_particle_is_isolated():
     assert np.all(block[mid, -1] == SURFACE)
     assert np.all(block[mid, 0] == SURFACE) and np.all(block[mid, 1:-1] == BULK)
     assert np.all(block[4:26, 4:16] == BULK)
+
+
+def test_density_with_two_weights_in_one_pass_equals_two_passes():
+    """The solver's and the classifier's number densities from one neighbour
+    pass are bit for bit those of two passes (disordered block with a free
+    surface; a row mask leaves some particles out)."""
+    d = 0.01
+    rng = np.random.default_rng(7)
+    pos = lattice(0, 0.3, 0, 0.2, d) + rng.uniform(-0.2, 0.2, (600, 2)) * d
+    kind = np.where(pos[:, 1] < 0.02, 1, 0).astype(np.int8)
+    rows = rng.random(len(pos)) < 0.9
+    start, idx = build_neighbours(pos, 2.1 * d)
+    w_cls, w_sol = weight_code("standard"), weight_code("wendland")
+    n, asym, nf = ops.density_asymmetry(pos, kind, start, idx, 2.1 * d, w_cls, d, rows)
+    n2 = ops.density_asymmetry(pos, kind, start, idx, 2.1 * d, w_sol, d, rows)[0]
+    m, a, c, m2 = ops.density_asymmetry_two(pos, kind, start, idx, 2.1 * d, w_cls, w_sol, d, rows)
+    assert np.array_equal(n, m) and np.array_equal(asym, a) and np.array_equal(nf, c) and np.array_equal(n2, m2)
+    assert not np.array_equal(n, n2) and np.all(n[~rows] == 0)

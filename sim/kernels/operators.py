@@ -65,6 +65,52 @@ def dweight(r, re, kind):
 
 
 @njit(**JIT_PARALLEL)
+def density_asymmetry_two(pos, kind, start, idx, re, wk, wk2, l0, rows):
+    """:func:`density_asymmetry` with ``wk`` plus the number density with a second weight ``wk2``.
+
+    One pass over the neighbours for both (the solver's weight and the
+    classifier's differ); each sum is accumulated in the same order as in
+    :func:`density_asymmetry`, so the results are identical to two calls.
+
+    Returns ``n, asym, nfluid`` (weight ``wk``) and ``n2`` (weight ``wk2``).
+    """
+    N = pos.shape[0]
+    n = np.zeros(N)
+    n2 = np.zeros(N)
+    asym = np.zeros(N)
+    nfluid = np.zeros(N, np.int64)
+    for i in prange(N):
+        if not rows[i]:
+            continue
+        s = 0.0
+        s2 = 0.0
+        sx = 0.0
+        sy = 0.0
+        c = 0
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            r = np.sqrt(dx * dx + dy * dy)
+            if r <= re:
+                w = weight(r, re, wk)
+                s += w
+                s2 += weight(r, re, wk2)
+                sx += w * dx
+                sy += w * dy
+                if kind[j] == 0:
+                    c += 1
+        n[i] = s
+        n2[i] = s2
+        nfluid[i] = c
+        if s > 0.0:
+            asym[i] = np.sqrt(sx * sx + sy * sy) / (l0 * s)
+    return n, asym, nfluid, n2
+
+
+@njit(**JIT_PARALLEL)
 def density_asymmetry(pos, kind, start, idx, re, wk, l0, rows):
     """Number density, neighbourhood asymmetry and fluid neighbour count.
 
