@@ -61,8 +61,9 @@ highest wall particle within ``d`` of ``x = 0``.
 "theta": deg below horizontal, "x_fws": m, "t_window": [t0, t1], "n_events":
 int, "n_births": int, "method": "events" | "intact"}`` (``n_events`` and
 ``n_births``: the events in the window and the isolations in them, whichever
-method placed the point; ``method``: the one that did). Command line: ``python -m sim.breakup RUN_DIR [--t0 T0] [--t1 T1]
-[--method events|intact|auto] [--min-life S] [--pair-dt S]`` (default ``auto``).
+method placed the point; ``method``: the one that did). Command line:
+``python -m sim.breakup RUN_DIR [--t0 T0] [--t1 T1] [--method
+events|intact|auto] [--min-life S] [--pair-dt S]`` (default ``auto``).
 
 References
 ----------
@@ -117,16 +118,15 @@ def births_from_frames(frames: list[dict]) -> np.ndarray:
         unknown = ~np.isfinite(t0)
         if unknown.any():
             # no bookkeeping: carried over from the previous frame when isolated there too
-            q = pid[unknown]
-            hit = np.zeros(len(q), bool)
-            j = np.zeros(len(q), np.int64)
+            t0[unknown] = float(f["t"])
+            pos[unknown] = f["pos"][iso][unknown]
             if len(prev_id):
+                q = pid[unknown]
                 order = np.argsort(prev_id)
                 j = order[np.minimum(np.searchsorted(prev_id[order], q), len(order) - 1)]
                 hit = prev_id[j] == q
-            t0[unknown] = np.where(hit, prev_t0[j] if len(prev_id) else 0.0, float(f["t"]))
-            pos[unknown] = np.where(hit[:, None], prev_pos[j] if len(prev_id) else 0.0,
-                                    f["pos"][iso][unknown])
+                t0[np.flatnonzero(unknown)[hit]] = prev_t0[j[hit]]
+                pos[np.flatnonzero(unknown)[hit]] = prev_pos[j[hit]]
         ids.append(pid)
         t0s.append(t0)
         places.append(pos)

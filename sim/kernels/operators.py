@@ -66,11 +66,12 @@ def dweight(r, re, kind):
 
 @njit(**JIT_PARALLEL)
 def density_asymmetry_two(pos, kind, start, idx, re, wk, wk2, l0, rows):
-    """:func:`density_asymmetry` with ``wk`` plus the number density with a second weight ``wk2``.
+    """:func:`density_asymmetry` with weight ``wk``, plus the number density with ``wk2``.
 
     One pass over the neighbours for both (the solver's weight and the
-    classifier's differ); each sum is accumulated in the same order as in
-    :func:`density_asymmetry`, so the results are identical to two calls.
+    classifier's differ); ``wk2 < 0`` skips the second density (``n2`` stays
+    0). The sums of weight ``wk`` do not depend on ``wk2``, so the results
+    are those of separate passes bit for bit.
 
     Returns ``n, asym, nfluid`` (weight ``wk``) and ``n2`` (weight ``wk2``).
     """
@@ -97,7 +98,8 @@ def density_asymmetry_two(pos, kind, start, idx, re, wk, wk2, l0, rows):
             if r <= re:
                 w = weight(r, re, wk)
                 s += w
-                s2 += weight(r, re, wk2)
+                if wk2 >= 0:
+                    s2 += weight(r, re, wk2)
                 sx += w * dx
                 sy += w * dy
                 if kind[j] == 0:
@@ -110,7 +112,6 @@ def density_asymmetry_two(pos, kind, start, idx, re, wk, wk2, l0, rows):
     return n, asym, nfluid, n2
 
 
-@njit(**JIT_PARALLEL)
 def density_asymmetry(pos, kind, start, idx, re, wk, l0, rows):
     """Number density, neighbourhood asymmetry and fluid neighbour count.
 
@@ -127,36 +128,7 @@ def density_asymmetry(pos, kind, start, idx, re, wk, l0, rows):
     asym : ``|sum_j w_ij r_ij| / (l0 sum_j w_ij)`` (0 with no neighbour).
     nfluid : number of FLUID neighbours within ``re``.
     """
-    N = pos.shape[0]
-    n = np.zeros(N)
-    asym = np.zeros(N)
-    nfluid = np.zeros(N, np.int64)
-    for i in prange(N):
-        if not rows[i]:
-            continue
-        s = 0.0
-        sx = 0.0
-        sy = 0.0
-        c = 0
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        for k in range(start[i], start[i + 1]):
-            j = idx[k]
-            dx = pos[j, 0] - xi
-            dy = pos[j, 1] - yi
-            r = np.sqrt(dx * dx + dy * dy)
-            if r <= re:
-                w = weight(r, re, wk)
-                s += w
-                sx += w * dx
-                sy += w * dy
-                if kind[j] == 0:
-                    c += 1
-        n[i] = s
-        nfluid[i] = c
-        if s > 0.0:
-            asym[i] = np.sqrt(sx * sx + sy * sy) / (l0 * s)
-    return n, asym, nfluid
+    return density_asymmetry_two(pos, kind, start, idx, re, wk, -1, l0, rows)[:3]
 
 
 @njit(**JIT_PARALLEL)
