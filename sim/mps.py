@@ -57,7 +57,7 @@ from .classify import ClassifyParams, labels_from_density, update_isolation
 from .config import SolverConfig
 from .errors import DivergenceError, UserError
 from .kernels import operators as ops
-from .kernels.neighbours import build_neighbours, restrict_neighbours
+from .kernels.neighbours import build_neighbours, ordered_subset, restrict_neighbours, subset_neighbours
 from .kernels.ppe import SOURCES, assemble_ppe, solve_ppe
 from .kernels.weights import reference_values, weight_code
 from .state import DUMMY, FLUID, ISOLATED, SURFACE, WALL, ParticleState
@@ -212,14 +212,18 @@ class MPSScheme:
         skin = max(NEIGHBOUR_SKIN * d, 3.0 * reach)
         cache = self._nb_cache
         self._nb_cache = None
+        if cache is not None and len(cache[4]) != N:
+            cache = self._cache_after_removal(cache, state.id)
+        all_rows = np.ones(N, np.bool_)
         if (cache is not None and len(cache[2]) == N and cache[3] >= skin
                 and np.array_equal(cache[4], state.id)
-                and 2.0 * (ops.max_displacement(pos0, cache[2], np.ones(N, np.bool_)) + 2.0 * reach) <= cache[3]):
-            nb, nbs, nb_pos, skin = cache[:4]       # the lists of an earlier step still hold
+                and 2.0 * ops.max_displacement(pos0, cache[2], all_rows) <= cache[3]):
+            # the lists of an earlier step still hold at r^n; r* and r^{n+1} are checked below
+            nb, nbs, nb_pos, skin = cache[:4]
         else:
             nb = build_neighbours(pos0, self._re_max + skin, active)
             nb_pos = pos0.copy()
-            nbs = self._small_list(pos0, nb, re_n + skin)
+            nbs = self._small_list(pos0, nb, re_n, skin)
             info["rebuilds"] += 1
         info["neighbours"] = time.perf_counter() - t
 
@@ -244,10 +248,10 @@ class MPSScheme:
         info["explicit"] = time.perf_counter() - t
 
         t = time.perf_counter()
-        if 2.0 * ops.max_displacement(r_star, nb_pos, np.ones(N, np.bool_)) > skin:
+        if 2.0 * ops.max_displacement(r_star, nb_pos, all_rows) > skin:
             nb = build_neighbours(r_star, self._re_max + skin, active)
             nb_pos = r_star.copy()
-            nbs = self._small_list(r_star, nb, re_n + skin)
+            nbs = self._small_list(r_star, nb, re_n, skin)
             info["rebuilds"] += 1
         info["neighbours"] += time.perf_counter() - t
 
@@ -357,11 +361,13 @@ class MPSScheme:
 
         # 7. classification at r^{n+1}
         t = time.perf_counter()
-        if 2.0 * ops.max_displacement(pos1, nb_pos, np.ones(N, np.bool_)) > skin:
-            nbs = None
+        if 2.0 * ops.max_displacement(pos1, nb_pos, all_rows) > skin:
+            # new lists at r^{n+1}: the classification's, and the next step's
+            nb = build_neighbours(pos1, self._re_max + skin, active)
+            nb_pos = pos1.copy()
+            nbs = self._small_list(pos1, nb, re_n, skin)
             info["rebuilds"] += 1
-        else:
-            self._nb_cache = (nb, nbs, nb_pos, skin, state.id.copy())
+        self._nb_cache = (nb, nbs, nb_pos, skin, state.id.copy())
         self._classify_end(state, nbs)
         info["classify"] = time.perf_counter() - t
         info["correct"] += info["classify"]
@@ -394,9 +400,27 @@ class MPSScheme:
         update_isolation(state, label)
 
     @staticmethod
-    def _small_list(pos, nb, r):
-        """The pairs of ``nb`` within ``r``: the list the re_n kernels loop over (a quarter of the pairs)."""
-        return restrict_neighbours(pos, nb[0], nb[1], r)
+    def _cache_after_removal(cache, ids):
+        """The kept lists with the particles removed since (the time loop removes outflow), or None."""
+        nb, nbs, nb_pos, skin, old_ids = cache
+        if len(ids) > len(old_ids):
+            return None
+        keep = ordered_subset(old_ids, ids)
+        if len(keep) != len(old_ids):
+            return None
+        nb2 = subset_neighbours(nb[0], nb[1], keep)
+        nbs2 = nb2 if nbs is nb else subset_neighbours(nbs[0], nbs[1], keep)
+        return nb2, nbs2, nb_pos[keep], skin, ids.copy()
+
+    def _small_list(self, pos, nb, re, skin):
+        """The pairs of ``nb`` within ``re + skin``: the list the re_n kernels loop over.
+
+        ``nb`` itself when it was built for that radius (``re_lap <= re_n``);
+        a sub-list keeps the order of ``nb``, so the sums are the same either way.
+        """
+        if re >= self._re_max:
+            return nb
+        return restrict_neighbours(pos, nb[0], nb[1], re + skin)
 
     def _surface_tension(self, state, nb):
         try:

@@ -225,3 +225,68 @@ def test_two_level_preconditioner_agrees_with_a_direct_solve_in_few_iterations()
     assert auto.iters == two.iters
     with pytest.raises(ValueError):
         solve_ppe(A, diag, b, np.zeros_like(b), tol=1e-8, maxiter=10, preconditioner="twolevel")
+
+
+def test_numba_two_level_cg_is_scipy_cg_with_the_two_level_operator():
+    """The in-numba solve (banded coarse Cholesky) against scipy's ``cg`` with :func:`two_level`.
+
+    A disordered 58 x 58 block with a free (Dirichlet) top and a hole, warm
+    started near the answer as in the scheme: the same method, so the same
+    iteration count within one and the same answer to the tolerance; the
+    aggregates are numbered so that the coarse matrix is a narrow band
+    (at most twice the cells across the short side, plus one).
+    """
+    from sim.kernels.ppe import TWO_LEVEL_CELL, _aggregates, _coarse_band, solve_two_level, two_level
+
+    d = 0.01
+    rng = np.random.default_rng(11)
+    pos = lattice(0, 0.9, 0, 0.4, d)
+    pos = pos[np.hypot(pos[:, 0] - 0.45, pos[:, 1] - 0.2) > 0.08]
+    pos = pos + rng.uniform(-0.1, 0.1, pos.shape) * d
+    kind = np.zeros(len(pos), np.int8)
+    unknown = pos[:, 1] < 0.4 - 1.5 * d
+    start, idx = build_neighbours(pos, 2.1 * d)
+    A, urows, diag, _ = assemble_ppe(pos, kind, unknown, start, idx, 2.1 * d, weight_code("wendland"), 1e-6)
+    b = rng.normal(size=A.shape[0])
+    x_ref = spla.spsolve(A.tocsc(), b)
+    x0 = x_ref * (1 + 0.05 * rng.normal(size=len(b)))
+    h = TWO_LEVEL_CELL * d
+    x, iters, res, conv = solve_two_level(A, diag, b, x0, pos[urows], h, tol=1e-6, maxiter=500)
+    count = [0]
+    xs, info = spla.cg(A, b, x0=x0, rtol=1e-6, atol=0.0, maxiter=500, M=two_level(A, diag, pos[urows], h),
+                       callback=lambda _: count.__setitem__(0, count[0] + 1))
+    print(f"numba two-level CG {iters} iterations (residual {res:.2e}), scipy {count[0]}")
+    assert conv and info == 0 and res < 1e-6
+    assert abs(iters - count[0]) <= 1
+    assert np.abs(x - xs).max() < 1e-5 * np.abs(x_ref).max()
+    assert np.abs(x - x_ref).max() < 1e-5 * np.abs(x_ref).max()
+    lab, nc = _aggregates(pos[urows], h)
+    _, bw = _coarse_band(A.indptr, A.indices, A.data, lab, nc)
+    across = int(np.ceil(0.4 / h)) + 1
+    assert nc == len(np.unique(np.floor(pos[urows] / h), axis=0))
+    assert bw <= 2 * across + 1
+
+
+def test_band_cholesky_solves_an_spd_band_system():
+    from sim.kernels.ppe import _band_cholesky, _band_solve
+
+    rng = np.random.default_rng(5)
+    n, bw = 60, 7
+    dense = np.zeros((n, n))
+    for k in range(1, bw + 1):
+        v = rng.normal(size=n - k)
+        dense += np.diag(v, -k) + np.diag(v, k)
+    dense += np.diag(np.abs(dense).sum(axis=1) + 1.0)
+    band = np.zeros((n, bw + 1))
+    for i in range(n):
+        for k in range(min(bw, i) + 1):
+            band[i, k] = dense[i, i - k]
+    assert _band_cholesky(band, bw)
+    y = rng.normal(size=n)
+    x = y.copy()
+    _band_solve(band, bw, x)
+    np.testing.assert_allclose(dense @ x, y, rtol=0, atol=1e-12 * np.abs(y).max())
+    bad = np.zeros((n, bw + 1))
+    bad[:, 0] = 1.0
+    bad[3, 0] = -1.0
+    assert not _band_cholesky(bad, bw)      # not positive definite: the solver falls back to scipy

@@ -237,3 +237,46 @@ def test_step_toward_lands_on_the_target_without_slivers():
         assert t == pytest.approx(remaining, abs=1e-15)
         assert min(steps) >= 0.5 * h or len(steps) == 1
         assert max(steps) <= h
+
+
+def test_kept_neighbour_lists_give_the_steps_of_fresh_lists_also_after_removal(monkeypatch):
+    """A dam break (a/d = 12) run with the lists kept across steps and one that builds them every step.
+
+    Between steps the fluid right of x = 0.15 m is removed (as the time loop
+    removes outflow), so kept lists are renumbered (``subset_neighbours``)
+    rather than rebuilt. The pairs within each radius are the same either
+    way; only the order of the sums may differ, so the states agree to
+    rounding, while the kept lists are rebuilt at part of the steps (measured:
+    74 of 120; at Courant 0.2 a fast particle uses up the skin in about 1.5
+    steps here, in the paper-preset jet in about 3).
+    """
+    import sim.mps
+
+    renumbered = []
+    subset = sim.mps.subset_neighbours
+    monkeypatch.setattr(sim.mps, "subset_neighbours", lambda *a: renumbered.append(1) or subset(*a))
+    a, d = 0.1, 0.1 / 12
+    cfg = SolverConfig(d=d)
+    runs = []
+    for keep in (True, False):
+        s = assemble(lattice(0, a, 0, 2 * a, d), [tank_walls(0, 4 * a, 0, 2.5 * a, d)], d)
+        scheme = MPSScheme(cfg, s)
+        rebuilds = removed = 0
+        for _ in range(120):
+            if not keep:
+                scheme.forget_neighbours()
+            rebuilds += scheme.step(s, scheme.stable_dt(s))["rebuilds"]
+            out = (s.kind == FLUID) & (s.pos[:, 0] > 0.15)
+            if out.any():
+                removed += int(out.sum())
+                s = s.subset(~out)
+        runs.append((s, rebuilds, removed))
+    (s1, r1, k1), (s2, r2, k2) = runs
+    print(f"rebuilds: kept lists {r1}, fresh lists {r2} of 120 steps; removed {k1}; "
+          f"max difference {np.abs(s1.pos - s2.pos).max():.2e} m, {np.abs(s1.vel - s2.vel).max():.2e} m/s")
+    assert k1 == k2 > 0 and s1.N == s2.N
+    np.testing.assert_array_equal(s1.id, s2.id)
+    assert np.abs(s1.pos - s2.pos).max() < 1e-9 * a
+    assert np.abs(s1.vel - s2.vel).max() < 1e-7
+    assert r2 >= 120 and r1 < 0.7 * r2
+    assert len(renumbered) > 0       # kept lists were carried over a removal

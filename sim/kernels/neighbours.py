@@ -108,10 +108,31 @@ def _gather_pos(pos, order):
     return out
 
 
-def _grid(pos: np.ndarray, r_cut: float):
+@njit(**JIT)
+def _bbox(pos):
+    """``(xmin, ymin, xmax, ymax, finite)`` in one pass (numpy's ``min(axis=0)`` on (N, 2) is slow)."""
+    x0 = np.inf
+    y0 = np.inf
+    x1 = -np.inf
+    y1 = -np.inf
+    ok = True
+    for i in range(pos.shape[0]):
+        x = pos[i, 0]
+        y = pos[i, 1]
+        if not (np.isfinite(x) and np.isfinite(y)):
+            ok = False
+        x0 = min(x0, x)
+        y0 = min(y0, y)
+        x1 = max(x1, x)
+        y1 = max(y1, y)
+    return x0, y0, x1, y1, ok
+
+
+def _grid(pos: np.ndarray, r_cut: float, box=None):
     N = len(pos)
-    lo = pos.min(axis=0)
-    hi = pos.max(axis=0)
+    x0, y0, x1, y1, _ = _bbox(pos) if box is None else box
+    lo = np.array([x0, y0])
+    hi = np.array([x1, y1])
     h = float(r_cut)
     ext = np.maximum(hi - lo, 0.0)
     nx = int(ext[0] / h) + 1
@@ -152,13 +173,14 @@ def build_neighbours(pos: np.ndarray, r_cut: float, active: np.ndarray | None = 
         raise ValueError(f"r_cut must be a positive number, not {r_cut}")
     if N == 0:
         return np.zeros(1, np.int64), np.zeros(0, np.int64)
-    if not np.isfinite(pos).all():
+    box = _bbox(pos)
+    if not box[4]:
         raise ValueError("particle positions contain NaN or infinity")
     if active is None:
         active = np.ones(N, np.bool_)
     else:
         active = np.ascontiguousarray(active, dtype=np.bool_).reshape(N)
-    h, x0, y0, nx, ny = _grid(pos, r_cut)
+    h, x0, y0, nx, ny = _grid(pos, r_cut, box)
     cell, cell_start, order = _bin(pos, h, x0, y0, nx, ny)
     spos = _gather_pos(pos, order)
     r2 = float(r_cut) ** 2
@@ -216,3 +238,51 @@ def restrict_neighbours(pos: np.ndarray, start: np.ndarray, idx: np.ndarray, r_c
     sub_idx = np.empty(sub_start[-1], np.int64)
     _sub_fill(pos, start, idx, r2, sub_start, sub_idx)
     return sub_start, sub_idx
+
+
+@njit(**JIT)
+def ordered_subset(old, new):
+    """Mask ``keep`` over ``old`` with ``old[keep] == new``, or an empty mask when ``new`` is not such a subset.
+
+    ``old`` and ``new`` are particle ids (unique); ``new`` must keep the order
+    of ``old`` (what removing particles from a state does).
+    """
+    keep = np.zeros(old.shape[0], np.bool_)
+    j = 0
+    for i in range(new.shape[0]):
+        while j < old.shape[0] and old[j] != new[i]:
+            j += 1
+        if j == old.shape[0]:
+            return np.zeros(0, np.bool_)
+        keep[j] = True
+        j += 1
+    return keep
+
+
+@njit(**JIT)
+def subset_neighbours(start, idx, keep):
+    """The CSR list of the particles with ``keep`` set, renumbered, pairs with a dropped particle left out.
+
+    The order of each row is kept, so sums over the new list are those over
+    the old one without the dropped particles.
+    """
+    N = keep.shape[0]
+    new_index = np.full(N, -1, np.int64)
+    M = 0
+    for i in range(N):
+        if keep[i]:
+            new_index[i] = M
+            M += 1
+    new_start = np.zeros(M + 1, np.int64)
+    new_idx = np.empty(idx.shape[0], np.int64)
+    k = 0
+    for i in range(N):
+        if not keep[i]:
+            continue
+        for s in range(start[i], start[i + 1]):
+            j = new_index[idx[s]]
+            if j >= 0:
+                new_idx[k] = j
+                k += 1
+        new_start[new_index[i] + 1] = k
+    return new_start, new_idx[:k].copy()

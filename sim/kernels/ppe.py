@@ -54,7 +54,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numba import njit, prange
 
-from .conf import JIT_PARALLEL
+from .conf import JIT, JIT_PARALLEL
 from .operators import density_rate, divergence
 from .weights import weight
 
@@ -257,6 +257,213 @@ def two_level(A, diag, pos, h: float):
     return spla.LinearOperator(A.shape, apply, dtype=np.float64)
 
 
+#: the banded coarse factorisation is used while ``coarse size * bandwidth^2`` stays under this
+#: (about 0.1 s of work); beyond it the two-level solve falls back to sparse LU with scipy's CG
+BANDED_MAX_WORK = 2e8
+
+
+@njit(**JIT)
+def _aggregates(pos, h):
+    """Aggregate of each unknown (a cell of side ``h``), numbered along the longer side of the box.
+
+    Cells are numbered ``slow * n_fast + fast`` with the slow axis the one
+    with more cells and then renumbered 0.. in that order, so two aggregates
+    that touch differ by at most about ``2 n_fast`` in number: the coarse
+    matrix is banded. Returns ``(lab, n_aggregates)``.
+    """
+    n = pos.shape[0]
+    cx = np.empty(n, np.int64)
+    cy = np.empty(n, np.int64)
+    for i in range(n):      # the cells of :func:`two_level`: floor(pos / h), shifted to start at 0
+        cx[i] = int(np.floor(pos[i, 0] / h))
+        cy[i] = int(np.floor(pos[i, 1] / h))
+    cx -= cx.min()
+    cy -= cy.min()
+    nx = cx.max() + 1
+    ny = cy.max() + 1
+    key = np.empty(n, np.int64)
+    for i in range(n):
+        key[i] = cx[i] * ny + cy[i] if nx >= ny else cy[i] * nx + cx[i]
+    lab = np.empty(n, np.int64)
+    if nx * ny <= 4 * n + 64:
+        occ = np.full(nx * ny, -1, np.int64)
+        for i in range(n):
+            occ[key[i]] = 0
+        nc = 0
+        for c in range(nx * ny):
+            if occ[c] == 0:
+                occ[c] = nc
+                nc += 1
+        for i in range(n):
+            lab[i] = occ[key[i]]
+    else:   # a sparse box (stray clumps far apart): sort the keys
+        uk = np.unique(key)
+        nc = uk.shape[0]
+        for i in range(n):
+            lab[i] = np.searchsorted(uk, key[i])
+    return lab, nc
+
+
+@njit(**JIT)
+def _coarse_band(indptr, indices, data, lab, nc):
+    """Bandwidth ``bw`` of ``P^T A P`` and its lower band ``B[I, I - J] = (P^T A P)_IJ``, ``J <= I``."""
+    M = indptr.shape[0] - 1
+    bw = 0
+    for m in range(M):
+        for k in range(indptr[m], indptr[m + 1]):
+            bw = max(bw, abs(lab[m] - lab[indices[k]]))
+    B = np.zeros((nc, bw + 1))
+    for m in range(M):
+        I = lab[m]
+        for k in range(indptr[m], indptr[m + 1]):
+            J = lab[indices[k]]
+            if J <= I:
+                B[I, I - J] += data[k]
+    return B, bw
+
+
+@njit(**JIT)
+def _band_cholesky(B, bw):
+    """In place: the lower band of ``B`` becomes ``L`` with ``L L^T`` the SPD band matrix; False if not SPD."""
+    nc = B.shape[0]
+    for j in range(nc):
+        s = B[j, 0]
+        for k in range(1, min(bw, j) + 1):
+            s -= B[j, k] * B[j, k]
+        if not s > 0.0:
+            return False
+        ljj = np.sqrt(s)
+        B[j, 0] = ljj
+        for i in range(j + 1, min(nc, j + bw + 1)):
+            # L[i, j] = (A[i, j] - sum_m L[i, m] L[j, m]) / L[j, j], m from max(i - bw, 0) to j - 1
+            a = B[i, i - j]
+            for m in range(max(i - bw, 0), j):
+                a -= B[i, i - m] * B[j, j - m]
+            B[i, i - j] = a / ljj
+    return True
+
+
+@njit(**JIT)
+def _band_solve(L, bw, y):
+    """In place: ``y <- (L L^T)^-1 y``."""
+    nc = L.shape[0]
+    for i in range(nc):
+        a = y[i]
+        for m in range(max(i - bw, 0), i):
+            a -= L[i, i - m] * y[m]
+        y[i] = a / L[i, 0]
+    for i in range(nc - 1, -1, -1):
+        a = y[i]
+        for m in range(i + 1, min(nc, i + bw + 1)):
+            a -= L[m, m - i] * y[m]
+        y[i] = a / L[i, 0]
+
+
+@njit(**JIT)
+def _matvec_dot(indptr, indices, data, x, out):
+    """``out = A x`` and ``x . out`` (CSR)."""
+    M = indptr.shape[0] - 1
+    for m in range(M):
+        a = 0.0
+        for k in range(indptr[m], indptr[m + 1]):
+            a += data[k] * x[indices[k]]
+        out[m] = a
+    s = 0.0
+    for m in range(M):
+        s += x[m] * out[m]
+    return s
+
+
+@njit(**JIT)
+def _precondition(r, dinv, lab, L, bw, yc, z):
+    """``z = D^-1 r + P (P^T A P)^-1 P^T r``; returns ``r . z``."""
+    M = r.shape[0]
+    yc[:] = 0.0
+    for m in range(M):
+        yc[lab[m]] += r[m]
+    _band_solve(L, bw, yc)
+    s = 0.0
+    for m in range(M):
+        z[m] = dinv[m] * r[m] + yc[lab[m]]
+        s += r[m] * z[m]
+    return s
+
+
+@njit(**JIT)
+def _pcg_two_level(indptr, indices, data, diag, b, x0, lab, L, bw, tol, maxiter):
+    """Preconditioned CG (the two-level preconditioner, :func:`two_level`).
+
+    Returns ``(x, iterations, relative residual, converged)``.
+
+    Stops when the recursively updated residual is at most ``tol |b|``, as
+    scipy's ``cg`` does; the residual returned is the true one of ``x``.
+    """
+    M = b.shape[0]
+    x = x0.copy()
+    q = np.empty(M)
+    r = np.empty(M)
+    _matvec_dot(indptr, indices, data, x, q)
+    bn2 = 0.0
+    for m in range(M):
+        r[m] = b[m] - q[m]
+        bn2 += b[m] * b[m]
+    dinv = 1.0 / diag
+    yc = np.empty(L.shape[0])
+    z = np.empty(M)
+    rz = _precondition(r, dinv, lab, L, bw, yc, z)
+    p = z.copy()
+    stop2 = tol * tol * bn2
+    it = 0
+    rr = 0.0
+    for m in range(M):
+        rr += r[m] * r[m]
+    while rr > stop2 and it < maxiter:
+        pq = _matvec_dot(indptr, indices, data, p, q)
+        alpha = rz / pq
+        rr = 0.0
+        for m in range(M):
+            x[m] += alpha * p[m]
+            r[m] -= alpha * q[m]
+            rr += r[m] * r[m]
+        it += 1
+        if rr <= stop2:
+            break
+        rz_new = _precondition(r, dinv, lab, L, bw, yc, z)
+        beta = rz_new / rz
+        rz = rz_new
+        for m in range(M):
+            p[m] = z[m] + beta * p[m]
+    _matvec_dot(indptr, indices, data, x, q)
+    res2 = 0.0
+    for m in range(M):
+        res2 += (b[m] - q[m]) ** 2
+    return x, it, np.sqrt(res2 / bn2), rr <= stop2
+
+
+def solve_two_level(A, diag, b, x0, pos, h, *, tol: float, maxiter: int):
+    """CG with the two-level preconditioner of :func:`two_level`, all in numba.
+
+    The same method as scipy's ``cg`` with :func:`two_level`, without its
+    per-iteration Python calls and with the coarse matrix summed straight
+    from ``A`` and factorised as a band (the aggregates are numbered along
+    the longer side, so ``P^T A P`` has a bandwidth of a few tens). Returns
+    ``(x, iterations, relative residual, converged)``, or None when the band would be
+    too wide (:data:`BANDED_MAX_WORK`) or not positive definite; the caller
+    then uses scipy.
+    """
+    A = A.tocsr()
+    # unsigned views of the index arrays: numba then skips the negative-index
+    # wrap-around test of every gather (the product runs in half the time)
+    indptr, indices = (a.view(np.uint32 if a.dtype == np.int32 else np.uint64)
+                       for a in (A.indptr, A.indices.astype(A.indptr.dtype, copy=False)))
+    lab, nc = _aggregates(np.ascontiguousarray(pos, dtype=np.float64), float(h))
+    B, bw = _coarse_band(indptr, indices, A.data, lab, nc)
+    if nc * (bw + 1) ** 2 > BANDED_MAX_WORK or not _band_cholesky(B, bw):
+        return None
+    return _pcg_two_level(indptr, indices, A.data, np.asarray(diag, np.float64), np.asarray(b, np.float64),
+                          np.asarray(x0, np.float64), lab, B, bw, float(tol), int(maxiter))
+
+
 def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str, pos=None,
               d: float | None = None) -> SolveResult:
     """Solve ``A x = b`` by preconditioned conjugate gradients (scipy), warm-started at ``x0``.
@@ -272,7 +479,9 @@ def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str, 
     preconditioner : ``auto`` (``twolevel`` when ``pos`` and ``d`` are
         given, else ``jacobi`` below :data:`AMG_MIN_UNKNOWNS` unknowns and
         ``amg`` above), ``twolevel`` (:func:`two_level` on aggregates of
-        :data:`TWO_LEVEL_CELL` ``d``), ``none``, ``jacobi`` (symmetric diagonal scaling),
+        :data:`TWO_LEVEL_CELL` ``d``, solved in numba by
+        :func:`solve_two_level`: 5.4 ms against scipy's 13 ms for the same
+        21 iterations on a 13k-unknown falling-water system), ``none``, ``jacobi`` (symmetric diagonal scaling),
         ``ilu`` (``scipy.sparse.linalg.spilu``, drop tolerance 1e-4) or
         ``amg`` (pyamg classical Ruge-Stueben AMG, one V-cycle per application).
 
@@ -299,6 +508,11 @@ def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str, 
     def count(_):
         iters[0] += 1
 
+    if preconditioner == "twolevel":
+        out = solve_two_level(A, diag, b, x0, pos, TWO_LEVEL_CELL * d, tol=tol, maxiter=maxiter)
+        if out is not None:
+            x, iters, res, conv = out
+            return SolveResult(x, int(iters), bool(conv) or res <= tol, float(res))
     if preconditioner == "jacobi":
         s = 1.0 / np.sqrt(diag)
         As = A.copy()

@@ -114,15 +114,39 @@ def curvature_from_fraction(F, r_st, model):
     if F <= 0.25:
         s = 0.5 / np.sqrt(F)
     else:
-        lo, hi = 0.0, 1.0  # F(s) falls from 1/2 to 1/4 on [0, 1]
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if lens_fraction(mid) > F:
-                lo = mid
-            else:
-                hi = mid
-        s = 0.5 * (lo + hi)
+        s = _lens_inverse(F)
     return sign * 2.0 * s / r_st
+
+
+@njit(**JIT)
+def _lens_inverse(F):
+    """``s`` in [0, 1] with ``lens_fraction(s) = F``, ``1/4 <= F <= 1/2``: safeguarded Newton.
+
+    ``dF/ds = -(phi - sin phi) / (2 pi s^3)`` (``phi = 2 arcsin s``; the
+    arccos term cancels the rest), negative on (0, 1], so ``F`` falls
+    monotonically from 1/2 to 1/4 and a step that leaves the bracket is
+    replaced by bisection. Converges to rounding in 4-6 iterations where
+    bisection needed 50 (each costs an arcsin, an arccos and a sine).
+    """
+    lo, hi = 0.0, 1.0
+    s = np.sqrt(max(1.5 * np.pi * (0.5 - F), 0.0))   # F ~ 1/2 - 2 s / (3 pi) near 0, a start in the bracket
+    s = min(max(s, 1e-3), 1.0)
+    for _ in range(60):
+        f = lens_fraction(s) - F
+        if f > 0.0:
+            lo = s
+        else:
+            hi = s
+        phi = 2.0 * np.arcsin(s)
+        dfds = -(phi - np.sin(phi)) / (2.0 * np.pi * s * s * s)
+        step = f / dfds if dfds < 0.0 else 0.0
+        s_new = s - step
+        if not (lo < s_new < hi):
+            s_new = 0.5 * (lo + hi)
+        if abs(s_new - s) <= 1e-15 or hi - lo <= 1e-15:
+            return s_new
+        s = s_new
+    return s
 
 
 @njit(**JIT)
