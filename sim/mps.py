@@ -128,10 +128,8 @@ class MPSScheme:
         """
         cfg = self.cfg
         dt = cfg.dt_max
-        fluid = state.kind == FLUID
-        if fluid.any():
-            v = state.vel[fluid]
-            vmax = float(np.sqrt((v * v).sum(axis=1).max()))
+        if state.N:
+            vmax = float(ops.max_speed(state.vel, state.kind, FLUID))
             if vmax > 0 and np.isfinite(vmax):
                 dt = min(dt, cfg.courant * cfg.d / vmax)
         if cfg.nu > 0:
@@ -200,14 +198,13 @@ class MPSScheme:
         re_n, re_lap = cfg.re_n * d, cfg.re_lap * d
         kind = state.kind
         fluid = kind == FLUID
-        moving = ~fluid
         active = kind != DUMMY
         pos0, vel0 = state.pos, state.vel
         N = state.N
 
         # 1. neighbours with a skin
         t = time.perf_counter()
-        vmax = float(np.sqrt((vel0 * vel0).sum(axis=1).max())) if N else 0.0
+        vmax = float(ops.max_speed(vel0, kind, -1))
         reach = dt * (vmax + cfg.g * dt)          # how far a particle may move this step
         skin = max(NEIGHBOUR_SKIN * d, 3.0 * reach)
         cache = self._nb_cache
@@ -229,16 +226,14 @@ class MPSScheme:
 
         # 2. explicit: viscosity, gravity, surface tension
         t = time.perf_counter()
-        acc = np.zeros((N, 2))
+        none = np.zeros((0, 2))
+        lap = st = none
         if cfg.nu > 0:
             coef = 2.0 * DIM / (self.lam_lap * self.n0_lap)
-            acc += cfg.nu * ops.laplacian_vector(vel0, pos0, nb[0], nb[1], re_lap, self.wk, coef, fluid)
-        acc[fluid, 1] -= cfg.g
+            lap = ops.laplacian_vector(vel0, pos0, nb[0], nb[1], re_lap, self.wk, coef, fluid)
         if cfg.sigma > 0:
-            acc += self._surface_tension(state, nb)
-        u_star = vel0.copy()
-        u_star[fluid] += dt * acc[fluid]
-        r_star = pos0 + dt * u_star
+            st = self._surface_tension(state, nb)
+        u_star, r_star = ops.explicit_update(vel0, pos0, kind, lap, float(cfg.nu), st, -cfg.g, dt)
         if cfg.collision:
             r_star, u_star, hits = ops.collision(r_star, u_star, kind, nbs[0], nbs[1], cfg.collision_dist * d,
                                                  cfg.restitution, dt, fluid)
@@ -262,18 +257,18 @@ class MPSScheme:
         if mirror:
             # walls seen from the frame that falls with gravity over the step: the
             # hydrostatic part of the wall reaction comes from the ghost pressures
-            r_src = r_star.copy()
-            r_src[moving, 1] -= cfg.g * dt * dt
-            u_src = u_star.copy()
-            u_src[moving, 1] -= cfg.g * dt
+            r_src, u_src = ops.falling_frame(r_star, u_star, kind, -cfg.g, dt)
         else:
             r_src, u_src = r_star, u_star
-        if self.wk == self.cls_wk:
-            n_cls, asym, nfluid = ops.density_asymmetry(r_src, kind, nbs[0], nbs[1], re_n, self.cls_wk, d, active)
+        # the classifier's density, the solver's (when its weight differs) and the
+        # divergence sum of the mixed source, in one pass
+        same_weight = self.wk == self.cls_wk
+        with_div = cfg.ppe_source == "mixed"
+        n_cls, asym, nfluid, n_star, div_sum = ops.density_divergence(
+            r_src, u_src if with_div else np.zeros((0, 2)), kind, nbs[0], nbs[1], re_n, self.cls_wk,
+            -1 if same_weight else self.wk, d, active)
+        if same_weight:
             n_star = n_cls
-        else:   # the classifier's weight and the solver's, in one pass
-            n_cls, asym, nfluid, n_star = ops.density_asymmetry_two(r_src, kind, nbs[0], nbs[1], re_n,
-                                                                    self.cls_wk, self.wk, d, active)
         lab = labels_from_density(kind, n_cls, asym, nfluid, self.n0, self.classify_params)
         fluid_unknown = fluid & (lab != SURFACE) & (lab != ISOLATED)
         if mirror:
@@ -284,7 +279,8 @@ class MPSScheme:
                                          | (n_cls < cp.beta_min * self.n0))
             unknown = fluid_unknown | ((kind == WALL) & ~wall_air)
         src = self._source(n_star=n_star, n0=self.n0_k, rho=rho, dt=dt, dt_density=dt_density, gamma=cfg.ppe_gamma, vel=u_src,
-                           pos=r_src, start=nbs[0], idx=nbs[1], re=re_n, wk=self.wk, rows=unknown)
+                           pos=r_src, start=nbs[0], idx=nbs[1], re=re_n, wk=self.wk, rows=unknown,
+                           div_sum=div_sum if with_div else None)
         scale = self.lam_lap * self.n0_lap / (2.0 * DIM)
         shift = scale * rho * cfg.ppe_alpha / dt_density**2
         rhs_src = -scale * src
@@ -340,15 +336,12 @@ class MPSScheme:
             phat = ops.min_pressure(p, r_star, kind, nbs[0], nbs[1], re_n, fluid)
             grad = ops.pressure_gradient(p, phat, r_star, kind, nbs[0], nbs[1], re_n, self.wk, DIM / self.n0_k,
                                          fluid, cfg.gradient == "cmps")
-        du = -(dt / rho) * grad
-        vel1 = u_star + du
-        pos1 = r_star + dt * du
-        if cfg.repulsion_dist > 0:
+        # fluid: u* - dt/rho grad p; walls and dummies: their prescribed motion
+        vel1, pos1 = ops.pressure_update(u_star, r_star, grad, vel0, pos0, kind, -(dt / rho), dt)
+        if cfg.repulsion_dist > 0:     # fluid rows only: the walls keep their motion
             pos1, vel1, hits = ops.pair_repulsion(pos1, vel1, kind, nbs[0], nbs[1], cfg.repulsion_dist * d,
                                                   cfg.repulsion, dt, fluid, True)
             info["repulsions"] = int(hits)
-        vel1[moving] = vel0[moving]
-        pos1[moving] = pos0[moving] + dt * vel0[moving]
         state.pos = pos1
         state.vel = vel1
         state.p = p

@@ -112,3 +112,9 @@ def test_density_with_two_weights_in_one_pass_equals_two_passes():
     m, a, c, m2 = ops.density_asymmetry_two(pos, kind, start, idx, 2.1 * d, w_cls, w_sol, d, rows)
     assert np.array_equal(n, m) and np.array_equal(asym, a) and np.array_equal(nf, c) and np.array_equal(n2, m2)
     assert not np.array_equal(n, n2) and np.all(n[~rows] == 0)
+    # the divergence of the PPE source in the same pass, with either weight
+    u = rng.normal(size=pos.shape)
+    for wk2, w_div in ((w_sol, w_sol), (-1, w_cls)):
+        out = ops.density_divergence(pos, u, kind, start, idx, 2.1 * d, w_cls, wk2, d, rows)
+        div = ops.divergence(u, pos, start, idx, 2.1 * d, w_div, 1.0, rows)
+        assert np.array_equal(out[0], n) and np.array_equal(out[4], div) and np.abs(div).max() > 1.0

@@ -290,3 +290,18 @@ def test_band_cholesky_solves_an_spd_band_system():
     bad[:, 0] = 1.0
     bad[3, 0] = -1.0
     assert not _band_cholesky(bad, bw)      # not positive definite: the solver falls back to scipy
+
+
+def test_neighbour_lists_built_on_one_thread_equal_the_parallel_ones(monkeypatch):
+    import sim.kernels.neighbours as nbm
+
+    rng = np.random.default_rng(2)
+    pos = rng.random((3000, 2)) * 0.5
+    active = rng.random(len(pos)) < 0.8
+    monkeypatch.setattr(nbm, "SERIAL_MAX_ROWS", 0)
+    par = build_neighbours(pos, 0.02, active)
+    monkeypatch.setattr(nbm, "SERIAL_MAX_ROWS", 10**9)
+    ser = build_neighbours(pos, 0.02, active)
+    for a, b in zip(par, ser):
+        np.testing.assert_array_equal(a, b)
+    assert len(par[1]) > 10 * len(pos)

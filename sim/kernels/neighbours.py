@@ -24,6 +24,11 @@ from numba import njit, prange
 from .conf import JIT, JIT_PARALLEL
 
 
+#: below this many active rows a list is built on one thread (the surface-tension list of the
+#: surface rows, a few hundred: the parallel passes cost more to start than they save)
+SERIAL_MAX_ROWS = 2000
+
+
 @njit(**JIT)
 def _bin(pos, h, x0, y0, nx, ny):
     """Counting sort of the particles into cells: (cell of each, cell_start, order)."""
@@ -50,52 +55,60 @@ def _bin(pos, h, x0, y0, nx, ny):
     return cell, count, order
 
 
+@njit(**JIT)
+def _scan_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, k):
+    """The neighbours of ``i`` in the 3 x 3 cells around it: written to ``idx[k:]`` (if ``idx`` is
+    not empty) and counted; returns the count."""
+    xi = pos[i, 0]
+    yi = pos[i, 1]
+    c = cell[i]
+    cx = c // ny
+    cy = c - cx * ny
+    k0 = k
+    write = idx.shape[0] > 0
+    for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
+        for ay in range(max(cy - 1, 0), min(cy + 2, ny)):
+            b = ax * ny + ay
+            for s in range(cell_start[b], cell_start[b + 1]):
+                dx = spos[s, 0] - xi
+                dy = spos[s, 1] - yi
+                j = order[s]
+                if dx * dx + dy * dy <= r2 and j != i:
+                    if write:
+                        idx[k] = j
+                    k += 1
+    return k - k0
+
+
 @njit(**JIT_PARALLEL)
 def _count(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt):
-    N = pos.shape[0]
-    for i in prange(N):
-        if not active[i]:
-            cnt[i] = 0
-            continue
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        c = cell[i]
-        cx = c // ny
-        cy = c - cx * ny
-        k = 0
-        for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
-            for ay in range(max(cy - 1, 0), min(cy + 2, ny)):
-                b = ax * ny + ay
-                for s in range(cell_start[b], cell_start[b + 1]):
-                    dx = spos[s, 0] - xi
-                    dy = spos[s, 1] - yi
-                    if dx * dx + dy * dy <= r2 and order[s] != i:
-                        k += 1
-        cnt[i] = k
+    none = np.zeros(0, np.int64)
+    for i in prange(pos.shape[0]):
+        cnt[i] = _scan_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, none, 0) if active[i] else 0
 
 
 @njit(**JIT_PARALLEL)
 def _fill(pos, spos, order, cell, cell_start, ny, nx, r2, active, start, idx):
+    for i in prange(pos.shape[0]):
+        if active[i]:
+            _scan_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, start[i])
+
+
+@njit(**JIT)
+def _count_fill_serial(pos, spos, order, cell, cell_start, ny, nx, r2, active, rows):
+    """Both passes on one thread over the listed ``rows`` (few active rows: waking threads costs more)."""
     N = pos.shape[0]
-    for i in prange(N):
-        if not active[i]:
-            continue
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        c = cell[i]
-        cx = c // ny
-        cy = c - cx * ny
-        k = start[i]
-        for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
-            for ay in range(max(cy - 1, 0), min(cy + 2, ny)):
-                b = ax * ny + ay
-                for s in range(cell_start[b], cell_start[b + 1]):
-                    dx = spos[s, 0] - xi
-                    dy = spos[s, 1] - yi
-                    j = order[s]
-                    if dx * dx + dy * dy <= r2 and j != i:
-                        idx[k] = j
-                        k += 1
+    cnt = np.zeros(N, np.int64)
+    none = np.zeros(0, np.int64)
+    for i in rows:
+        cnt[i] = _scan_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, none, 0)
+    start = np.zeros(N + 1, np.int64)
+    for i in range(N):
+        start[i + 1] = start[i] + cnt[i]
+    idx = np.empty(start[N], np.int64)
+    for i in rows:
+        _scan_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, start[i])
+    return start, idx
 
 
 @njit(**JIT_PARALLEL)
@@ -182,8 +195,13 @@ def build_neighbours(pos: np.ndarray, r_cut: float, active: np.ndarray | None = 
         active = np.ascontiguousarray(active, dtype=np.bool_).reshape(N)
     h, x0, y0, nx, ny = _grid(pos, r_cut, box)
     cell, cell_start, order = _bin(pos, h, x0, y0, nx, ny)
-    spos = _gather_pos(pos, order)
     r2 = float(r_cut) ** 2
+    n_active = int(np.count_nonzero(active))
+    if n_active < SERIAL_MAX_ROWS:
+        spos = pos[order]
+        return _count_fill_serial(pos, spos, order, cell, cell_start, ny, nx, r2, active,
+                                  np.flatnonzero(active))
+    spos = _gather_pos(pos, order)
     cnt = np.empty(N, np.int64)
     _count(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt)
     start = np.zeros(N + 1, np.int64)

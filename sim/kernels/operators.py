@@ -65,26 +65,32 @@ def dweight(r, re, kind):
 
 
 @njit(**JIT_PARALLEL)
-def density_asymmetry_two(pos, kind, start, idx, re, wk, wk2, l0, rows):
-    """:func:`density_asymmetry` with weight ``wk``, plus the number density with ``wk2``.
+def density_divergence(pos, vel, kind, start, idx, re, wk, wk2, l0, rows):
+    """:func:`density_asymmetry` with weight ``wk``, plus the density and divergence sums with ``wk2``.
 
-    One pass over the neighbours for both (the solver's weight and the
-    classifier's differ); ``wk2 < 0`` skips the second density (``n2`` stays
-    0). The sums of weight ``wk`` do not depend on ``wk2``, so the results
-    are those of separate passes bit for bit.
+    One pass over the neighbours for all of them (the scheme's classifier
+    and solver weights differ, and the PPE source needs the divergence of
+    ``u*`` at the same positions). ``wk2 < 0`` skips the second density
+    (``n2`` stays 0) and takes ``wk`` for the divergence; an empty ``vel``
+    ((0, 2)) skips the divergence (``div`` stays 0). Each sum is what its
+    own pass (:func:`divergence` with ``coef = 1``) gives, bit for bit.
 
-    Returns ``n, asym, nfluid`` (weight ``wk``) and ``n2`` (weight ``wk2``).
+    Returns ``n, asym, nfluid`` (weight ``wk``), ``n2`` (weight ``wk2``) and
+    ``div = sum_j (u_j - u_i) . r_ij / r^2 w2_ij``.
     """
     N = pos.shape[0]
     n = np.zeros(N)
     n2 = np.zeros(N)
+    div = np.zeros(N)
     asym = np.zeros(N)
     nfluid = np.zeros(N, np.int64)
+    with_div = vel.shape[0] == N
     for i in prange(N):
         if not rows[i]:
             continue
         s = 0.0
         s2 = 0.0
+        sd = 0.0
         sx = 0.0
         sy = 0.0
         c = 0
@@ -94,22 +100,36 @@ def density_asymmetry_two(pos, kind, start, idx, re, wk, wk2, l0, rows):
             j = idx[k]
             dx = pos[j, 0] - xi
             dy = pos[j, 1] - yi
-            r = np.sqrt(dx * dx + dy * dy)
+            r2 = dx * dx + dy * dy
+            r = np.sqrt(r2)
             if r <= re:
                 w = weight(r, re, wk)
                 s += w
+                w2 = w
                 if wk2 >= 0:
-                    s2 += weight(r, re, wk2)
+                    w2 = weight(r, re, wk2)
+                    s2 += w2
+                if with_div and r2 > 0.0:
+                    sd += ((vel[j, 0] - vel[i, 0]) * dx + (vel[j, 1] - vel[i, 1]) * dy) / r2 * w2
                 sx += w * dx
                 sy += w * dy
                 if kind[j] == 0:
                     c += 1
         n[i] = s
         n2[i] = s2
+        div[i] = sd
         nfluid[i] = c
         if s > 0.0:
             asym[i] = np.sqrt(sx * sx + sy * sy) / (l0 * s)
-    return n, asym, nfluid, n2
+    return n, asym, nfluid, n2, div
+
+
+def density_asymmetry_two(pos, kind, start, idx, re, wk, wk2, l0, rows):
+    """:func:`density_asymmetry` with weight ``wk``, plus the number density with ``wk2`` (one pass).
+
+    Returns ``n, asym, nfluid`` (weight ``wk``) and ``n2`` (weight ``wk2``).
+    """
+    return density_divergence(pos, np.zeros((0, 2)), kind, start, idx, re, wk, wk2, l0, rows)[:4]
 
 
 def density_asymmetry(pos, kind, start, idx, re, wk, l0, rows):
@@ -388,7 +408,7 @@ def collision(pos, vel, kind, start, idx, dist, restitution, dt, rows):
                     hits[i] += 1
     newpos = pos.copy()
     newvel = vel.copy()
-    for i in prange(N):
+    for i in range(N):      # serial: a parallel region costs ~80 us to wake, more than this loop
         if rows[i]:
             newvel[i, 0] += du[i, 0]
             newvel[i, 1] += du[i, 1]
@@ -397,17 +417,16 @@ def collision(pos, vel, kind, start, idx, dist, restitution, dt, rows):
     return newpos, newvel, hits.sum()
 
 
-@njit(**JIT_PARALLEL)
+@njit(**JIT)
 def max_displacement(a, b, rows):
-    """``max_i |a_i - b_i|`` over the rows set in ``rows``."""
-    N = a.shape[0]
-    m = np.zeros(N)
-    for i in prange(N):
+    """``max_i |a_i - b_i|`` over the rows set in ``rows`` (serial: waking the threads costs more)."""
+    m = 0.0
+    for i in range(a.shape[0]):
         if rows[i]:
             dx = a[i, 0] - b[i, 0]
             dy = a[i, 1] - b[i, 1]
-            m[i] = dx * dx + dy * dy
-    return np.sqrt(m.max()) if N > 0 else 0.0
+            m = max(m, dx * dx + dy * dy)
+    return np.sqrt(m)
 
 
 @njit(**JIT_PARALLEL)
@@ -548,7 +567,7 @@ def pair_repulsion(pos, vel, kind, start, idx, dist, coef, dt, rows, kick):
                 hits[i] += 1
     newpos = pos.copy()
     newvel = vel.copy()
-    for i in prange(N):
+    for i in range(N):      # serial: a parallel region costs ~80 us to wake, more than this loop
         if rows[i]:
             if kick:
                 newvel[i, 0] += du[i, 0]
@@ -556,3 +575,84 @@ def pair_repulsion(pos, vel, kind, start, idx, dist, coef, dt, rows, kick):
             newpos[i, 0] += dt * du[i, 0]
             newpos[i, 1] += dt * du[i, 1]
     return newpos, newvel, hits.sum()
+
+
+# ---------------------------------------------------------------------------- per-particle updates
+# Serial loops over the particles that replace chains of numpy operations with
+# fancy indexing in the scheme (each of those copies and costs ~0.1 ms at 15k
+# particles); the arithmetic is the same, in the same order.
+
+
+@njit(**JIT)
+def max_speed(vel, kind, only):
+    """``max |u_i|`` over the particles of kind ``only`` (all kinds when ``only < 0``); 0 for none."""
+    m = 0.0
+    for i in range(vel.shape[0]):
+        if only < 0 or kind[i] == only:
+            m = max(m, vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1])
+    return np.sqrt(m)
+
+
+@njit(**JIT)
+def explicit_update(vel, pos, kind, lap, nu, st, gy, dt):
+    """``u* = u + dt (nu lap + g + st)`` on fluid particles, ``r* = r + dt u*`` on all.
+
+    ``lap`` (the Laplacian of ``u``) and ``st`` (the surface-tension
+    acceleration) may be empty ((0, 2)) when not computed; ``gy`` is the
+    vertical gravity (negative). Other kinds keep their velocity.
+    """
+    N = vel.shape[0]
+    u = vel.copy()
+    r = np.empty_like(pos)
+    has_lap = lap.shape[0] == N
+    has_st = st.shape[0] == N
+    for i in range(N):
+        if kind[i] == 0:
+            ax = 0.0
+            ay = 0.0
+            if has_lap:
+                ax += nu * lap[i, 0]
+                ay += nu * lap[i, 1]
+            ay += gy
+            if has_st:
+                ax += st[i, 0]
+                ay += st[i, 1]
+            u[i, 0] += dt * ax
+            u[i, 1] += dt * ay
+        r[i, 0] = pos[i, 0] + dt * u[i, 0]
+        r[i, 1] = pos[i, 1] + dt * u[i, 1]
+    return u, r
+
+
+@njit(**JIT)
+def falling_frame(pos, vel, kind, gy, dt):
+    """Copies of ``pos`` and ``vel`` with the non-fluid particles moved by ``g dt^2`` and ``g dt``."""
+    r = pos.copy()
+    u = vel.copy()
+    for i in range(pos.shape[0]):
+        if kind[i] != 0:
+            r[i, 1] += gy * dt * dt
+            u[i, 1] += gy * dt
+    return r, u
+
+
+@njit(**JIT)
+def pressure_update(u_star, r_star, grad, vel0, pos0, kind, c, dt):
+    """``u = u* + c grad``, ``r = r* + dt c grad`` on fluid; other kinds ``u = u^n``, ``r = r^n + dt u^n``."""
+    N = u_star.shape[0]
+    u = np.empty_like(u_star)
+    r = np.empty_like(r_star)
+    for i in range(N):
+        if kind[i] == 0:
+            dux = c * grad[i, 0]
+            duy = c * grad[i, 1]
+            u[i, 0] = u_star[i, 0] + dux
+            u[i, 1] = u_star[i, 1] + duy
+            r[i, 0] = r_star[i, 0] + dt * dux
+            r[i, 1] = r_star[i, 1] + dt * duy
+        else:
+            u[i, 0] = vel0[i, 0]
+            u[i, 1] = vel0[i, 1]
+            r[i, 0] = pos0[i, 0] + dt * vel0[i, 0]
+            r[i, 1] = pos0[i, 1] + dt * vel0[i, 1]
+    return u, r

@@ -70,9 +70,18 @@ def source_standard(*, n_star, n0, rho, dt, dt_density=None, **_):
     return rho / dt**2 * (n0 - n_star) / n0
 
 
-def source_mixed(*, n_star, n0, rho, dt, gamma, dt_density=None, vel, pos, start, idx, re, wk, rows, **_):
-    """``rho / dt div(u*) + gamma rho / dt^2 (n0 - n*) / n0`` (Tanaka and Masunaga 2010)."""
-    div = divergence(vel, pos, start, idx, re, wk, 2.0 / n0, rows)
+def source_mixed(*, n_star, n0, rho, dt, gamma, dt_density=None, vel, pos, start, idx, re, wk, rows, div_sum=None,
+                 **_):
+    """``rho / dt div(u*) + gamma rho / dt^2 (n0 - n*) / n0`` (Tanaka and Masunaga 2010).
+
+    ``div_sum``: the divergence sums ``sum_j (u_j - u_i) . r_ij / r^2 w_ij``
+    when already computed (:func:`sim.kernels.operators.density_divergence`),
+    else computed here over ``rows``.
+    """
+    if div_sum is None:
+        div = divergence(vel, pos, start, idx, re, wk, 2.0 / n0, rows)
+    else:
+        div = (2.0 / n0) * div_sum
     dtn = dt if dt_density is None else dt_density
     return rho / dt * div + gamma * rho / dtn**2 * (n0 - n_star) / n0
 
