@@ -463,8 +463,11 @@ def crest_discharge(run_dir: str | Path, t_window=None, x_line: float = 0.0) -> 
 
 #: steady state: the window (s) over which the head and the outflow are judged
 STEADY_WINDOW = 1.0
-#: steady state: largest change of the mean head between the two halves of the window
-STEADY_HEAD_TOL = 0.02
+#: steady state: largest change of the mean head between the two halves of the window. The tank
+#: sloshes: in two quick-preset runs that differ only by rounding (after the solver's CG moved
+#: into numba) the half-window means of the settled flow (t >= 1.6 s) differ by up to 2.0 %, so
+#: 2 % flagged one of them steady only from 2.92 s; the filling transient gives 2-6 %
+STEADY_HEAD_TOL = 0.03
 #: steady state: largest relative difference of the outflow over the window from q
 STEADY_OUTFLOW_TOL = 0.10
 
