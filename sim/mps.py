@@ -2,10 +2,13 @@
 
 One step (Koshizuka and Oka 1996), ``dt`` the step and ``D = 2``:
 
-1. neighbour list at ``r^n`` for ``re_lap d`` plus a skin, and its
-   restriction to ``re_n d`` plus the skin, kept from earlier steps of the
-   same particles until a particle has moved half the skin (and rebuilt
-   within the step when one does; :meth:`MPSScheme.forget_neighbours`);
+1. neighbour list for ``re_lap d`` plus a skin, and its restriction to
+   ``re_n d`` plus the skin (the list itself when ``re_n >= re_lap``), kept
+   from earlier steps until a particle has moved half the skin from where
+   the list was built: checked at ``r^n``, ``r*`` and ``r^{n+1}``, rebuilt
+   where it fails (at ``r^{n+1}`` for the classification and the next
+   step), renumbered when the time loop has removed particles
+   (:meth:`MPSScheme.forget_neighbours`);
 2. explicit part: ``u* = u^n + dt (nu <lap u>^n + g [+ sigma kappa delta / rho])``,
    ``r* = r^n + dt u*`` (fluid); walls and dummies move with their prescribed
    ``vel``, which is never changed;
