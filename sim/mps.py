@@ -118,6 +118,9 @@ class MPSScheme:
         self._source = SOURCES[cfg.ppe_source]
         self._re_max = max(cfg.re_n, cfg.re_lap) * cfg.d
         self._nb_cache = None
+        self._lap_cache = None
+        #: ``2 D / (lambda n0)`` of the Laplacian
+        self._lap_coef = 2.0 * DIM / (self.lam_lap * self.n0_lap)
         if state.N:
             self._classify_end(state, None)
 
@@ -232,8 +235,13 @@ class MPSScheme:
         none = np.zeros((0, 2))
         lap = st = none
         if cfg.nu > 0:
-            coef = 2.0 * DIM / (self.lam_lap * self.n0_lap)
-            lap = ops.laplacian_vector(vel0, pos0, nb[0], nb[1], re_lap, self.wk, coef, fluid)
+            lc = self._lap_cache
+            if (lc is not None and lc[0] is pos0 and lc[1] is vel0 and len(lc[2]) == N
+                    and np.array_equal(lc[3], state.id)):
+                lap = lc[2]     # computed with the classification that ended the last step
+            else:
+                lap = ops.laplacian_vector(vel0, pos0, nb[0], nb[1], re_lap, self.wk, self._lap_coef, fluid)
+        self._lap_cache = None
         if cfg.sigma > 0:
             st = self._surface_tension(state, nb)
         u_star, r_star = ops.explicit_update(vel0, pos0, kind, lap, float(cfg.nu), st, -cfg.g, dt)
@@ -364,7 +372,7 @@ class MPSScheme:
             nbs = self._small_list(pos1, nb, re_n, skin)
             info["rebuilds"] += 1
         self._nb_cache = (nb, nbs, nb_pos, skin, state.id.copy())
-        self._classify_end(state, nbs)
+        self._classify_end(state, nbs, with_laplacian=cfg.nu > 0 and nbs is nb)
         info["classify"] = time.perf_counter() - t
         info["correct"] += info["classify"]
 
@@ -381,16 +389,32 @@ class MPSScheme:
         neighbours in the same order, as the uninterrupted run.
         """
         self._nb_cache = None
+        self._lap_cache = None
 
     # ------------------------------------------------------------------ helpers
-    def _classify_end(self, state, nb):
+    def _classify_end(self, state, nb, with_laplacian=False):
+        """Labels, density and isolation bookkeeping at the state's positions.
+
+        ``with_laplacian`` (``nb`` then holds the pairs within ``re_lap``):
+        the viscous Laplacian of the state's velocities comes from the same
+        pass and is kept for the next step, which uses it while the state's
+        ``pos`` and ``vel`` are still the arrays left here (the time loop
+        replaces them when it removes particles, and never edits them).
+        """
         d = self.cfg.d
         re_n = self.cfg.re_n * d
         active = state.kind != DUMMY
+        self._lap_cache = None
         if nb is None:
             nb = build_neighbours(state.pos, re_n, active)
-        n, asym, nfluid = ops.density_asymmetry(state.pos, state.kind, nb[0], nb[1], re_n, self.cls_wk, d,
-                                                active)
+        if with_laplacian:
+            n, asym, nfluid, lap = ops.density_laplacian(state.pos, state.kind, nb[0], nb[1], re_n, self.cls_wk, d,
+                                                         active, state.vel, self.cfg.re_lap * d, self.wk,
+                                                         self._lap_coef, state.kind == FLUID)
+            self._lap_cache = (state.pos, state.vel, lap, state.id.copy())
+        else:
+            n, asym, nfluid = ops.density_asymmetry(state.pos, state.kind, nb[0], nb[1], re_n, self.cls_wk, d,
+                                                    active)
         label = labels_from_density(state.kind, n, asym, nfluid, self.n0, self.classify_params)
         state.n = n
         update_isolation(state, label)

@@ -118,3 +118,10 @@ def test_density_with_two_weights_in_one_pass_equals_two_passes():
         out = ops.density_divergence(pos, u, kind, start, idx, 2.1 * d, w_cls, wk2, d, rows)
         div = ops.divergence(u, pos, start, idx, 2.1 * d, w_div, 1.0, rows)
         assert np.array_equal(out[0], n) and np.array_equal(out[4], div) and np.abs(div).max() > 1.0
+    # the classification's density and the next step's viscous Laplacian in one pass
+    fluid = kind == 0
+    m, a, c, lap = ops.density_laplacian(pos, kind, start, idx, 2.1 * d, w_cls, d, rows, u, 2.0 * d, w_sol, 3.0,
+                                         fluid)
+    want = ops.laplacian_vector(u, pos, start, idx, 2.0 * d, w_sol, 3.0, fluid)
+    assert np.array_equal(n, m) and np.array_equal(asym, a) and np.array_equal(nf, c)
+    assert np.array_equal(lap, want) and np.abs(want).max() > 1.0

@@ -152,6 +152,61 @@ def density_asymmetry(pos, kind, start, idx, re, wk, l0, rows):
 
 
 @njit(**JIT_PARALLEL)
+def density_laplacian(pos, kind, start, idx, re, wk, l0, rows, u, re_lap, wk_lap, coef, lap_rows):
+    """:func:`density_asymmetry` over ``rows`` and :func:`laplacian_vector` of ``u`` over ``lap_rows``, one pass.
+
+    The scheme's classification at ``r^{n+1}`` and the viscous term of the
+    next step use the same positions and list. Each result is bit for bit
+    that of its own kernel (same pairs, same order, same arithmetic).
+
+    Returns ``n, asym, nfluid, lap``.
+    """
+    N = pos.shape[0]
+    n = np.zeros(N)
+    asym = np.zeros(N)
+    nfluid = np.zeros(N, np.int64)
+    lap = np.zeros((N, 2))
+    for i in prange(N):
+        row = rows[i]
+        lrow = lap_rows[i]
+        if not (row or lrow):
+            continue
+        s = 0.0
+        sx = 0.0
+        sy = 0.0
+        c = 0
+        ax = 0.0
+        ay = 0.0
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        for k in range(start[i], start[i + 1]):
+            j = idx[k]
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            r = np.sqrt(dx * dx + dy * dy)
+            if row and r <= re:
+                w = weight(r, re, wk)
+                s += w
+                sx += w * dx
+                sy += w * dy
+                if kind[j] == 0:
+                    c += 1
+            if lrow and r <= re_lap:
+                w = weight(r, re_lap, wk_lap)
+                ax += (u[j, 0] - u[i, 0]) * w
+                ay += (u[j, 1] - u[i, 1]) * w
+        if row:
+            n[i] = s
+            nfluid[i] = c
+            if s > 0.0:
+                asym[i] = np.sqrt(sx * sx + sy * sy) / (l0 * s)
+        if lrow:
+            lap[i, 0] = coef * ax
+            lap[i, 1] = coef * ay
+    return n, asym, nfluid, lap
+
+
+@njit(**JIT_PARALLEL)
 def laplacian_vector(u, pos, start, idx, re, wk, coef, rows):
     """``coef * sum_j (u_j - u_i) w_ij`` for the rows set in ``rows`` (0 elsewhere).
 
