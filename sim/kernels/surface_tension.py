@@ -73,9 +73,9 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from .conf import JIT, JIT_PARALLEL
+from .conf import JIT
 from .weights import R_MIN_FRAC, lattice_offsets
 
 FLUID, SURFACE = 0, 1
@@ -156,16 +156,11 @@ def area_weight(r, r_st, l0):
     return min(max(w, 0.0), 1.0)
 
 
-@njit(**JIT_PARALLEL)
-def _surface_tension_kernel(pos, kind, label, n, n0, start, idx, re, cstart, cidx, r_st, l0, c0, f_flat,
-                            coef, model, out, kappa):
-    N = pos.shape[0]
-    for i in prange(N):
-        out[i, 0] = 0.0
-        out[i, 1] = 0.0
-        kappa[i] = 0.0
-        if kind[i] != FLUID or label[i] != SURFACE or n[i] >= n0:
-            continue
+@njit(**JIT)
+def _surface_tension_kernel(pos, rows, start, idx, re, cstart, cidx, r_st, l0, c0, f_flat, coef, model, out, kappa):
+    """The force on the listed surface rows (``out`` and ``kappa`` zero elsewhere). Serial: the
+    rows are a few hundred, and waking the threads cost more than they saved."""
+    for i in rows:
         xi = pos[i, 0]
         yi = pos[i, 1]
         gx = 0.0
@@ -257,7 +252,8 @@ def surface_tension_accel(pos, kind, label, n, start, idx, re, n0, d, sigma, rho
             cstart, cidx = np.asarray(start, np.int64), np.asarray(idx, np.int64)
         else:
             cstart, cidx = build_neighbours(pos, float(r_st) + 0.5 * d, surf)
-        _surface_tension_kernel(pos, kind, label, n, n0, np.asarray(start, np.int64), np.asarray(idx, np.int64),
+        rows = np.flatnonzero(surf & (kind == FLUID) & (n < n0))
+        _surface_tension_kernel(pos, rows, np.asarray(start, np.int64), np.asarray(idx, np.int64),
                                 float(re), cstart, cidx, float(r_st), float(d), float(c0), float(f_flat),
                                 float(sigma) / (float(rho) * d), CURVATURE[curvature], out, kappa)
     return (out, kappa) if return_kappa else out
