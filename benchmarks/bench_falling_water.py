@@ -11,17 +11,16 @@ while later, with the jet falling, the Courant bound may shorten the step
 (the ``paper`` preset's ``dt_max = 5e-5 s`` binds throughout; the
 ``quick`` preset's 5e-4 s binds until a particle moves faster than 4 m/s).
 The targets are 2 minutes (quick) and 10 minutes (paper) per simulated
-second on 2 cores. The figure from the first 0.01 s is well under that of a
-whole run: the paper preset gives 9.6 min from its start, but a full 3 s
-run took 3,065 s, 17 min per simulated second (43 ms a step at t = 1.3 s
-with the jet formed and 15,653 particles, 33 ms at t = 3 s with 12,136:
-the tank drains as the piston rises), so the extrapolated figure is a
-lower bound.
+second on 2 cores. The figure from the first 0.01 s is under that of a
+whole run: the paper preset gives 7.3 min from its start (21.7 ms a step),
+but a full 3 s run took 1,504 s, 8.4 min per simulated second (27.5 ms a
+step over the first second, with the jet forming and 17k particles, 22.6 ms
+over the last with 12k: the tank drains as the piston rises), so the
+extrapolated figure is a lower bound.
 
-Takes about 6 minutes on 2 busy cores (load 9) with the defaults;
-``--quick`` about 1 minute; ``--full`` runs both presets to their ``t_end``
-(the quick preset took 23 minutes on the busy machine; the paper preset
-would take hours).
+Takes about 10 s with the kernels compiled (numba's cache), a minute more
+without; ``--full`` runs both presets to their ``t_end`` (about 1 and 25
+minutes on the idle machine).
 Usage: ``python benchmarks/bench_falling_water.py [--quick] [--full]``.
 """
 

@@ -73,24 +73,31 @@ q^0.32`` (SI, as quoted in the literature on free-falling jets), is 2.3 m
 for ``q = 0.05 m^2/s``, four times this fall. Reynolds number ``q / nu =
 5.0e4`` (the paper's 5.11e4 corresponds to ``nu = 0.978e-6``).
 
-Measured, preset ``quick`` (3 s, 6,091 steps, 67-87 s of wall time on 2
+Measured, preset ``quick`` (3 s, 6,091 steps, 50-53 s of wall time on 2
 cores; ``tests/test_falling_water_run.py`` runs a coarser, shorter scene):
-steady from 1.5 s; the discharge over the crest, counted from particles
-crossing ``x = 0``, is 0.0501 m^2/s over [1.5, 3] s (+0.1 %; 0.0495-0.0501
+steady from 1.4 s; the discharge over the crest, counted from particles
+crossing ``x = 0``, is 0.0499 m^2/s over [1.5, 3] s (-0.1 %; 0.0495-0.0501
 in runs of the same preset with earlier solver settings); the head settles
-at 0.089 +- 0.001 m = 1.11 H_d, so the discharge coefficient of the crest
+at 0.089 +- 0.0015 m = 1.11 H_d, so the discharge coefficient of the crest
 at d = 1 cm is q / H^1.5 = 1.89 m^0.5/s against the WES 2.22; fluid plus
 removed particles stay at the initial 2,864; no fluid particle is faster
 than 3.75 m/s (free fall from the tank level: 3.8 m/s); breakup point
-(0.224, 0.349) m from 20 isolations in 7 events, the intact sheet's mean
-tip 1.2 cm from it. Preset ``paper`` (3 s, 60,195 steps, 3,065 s of wall
-time, 17 min per simulated second, part of it on a machine shared with
-other work; 43 ms a step at t = 1.3 s with 15,653 particles, 33 ms at t =
-3 s with 12,136): 0.0495 m^2/s over [1.5, 3] s (-0.9 %; 0.0514 with the
-Jacobi-preconditioned solver), head 0.086 +- 0.004 m (the long tank
-sloshes), 15,261 fluid = 10,108 left + 5,153 removed; 14 isolations in 7
-events in [1.5, 3] s, so ``breakup.json`` comes from the intact sheet's
-tip (:mod:`sim.breakup`), (0.309, 0.137) m, 14 cm above the outflow level.
+(0.235, 0.337) m from 27 isolations in 12 events. The flow is chaotic at
+the particle scale: three runs that differ only by rounding (solver
+changes that sum the same terms in another order) gave 20, 13 and 27
+isolations in events and breakup points (0.224, 0.349), (0.241, 0.316)
+(the intact sheet's tip: 13 is under the 20 that the events need) and
+(0.235, 0.337) m, within 3.4 cm (3.4 d) of each other, and the same
+discharge within 0.2 %. Preset ``paper`` (3 s, 60,195 steps): 1,504 s of
+wall time, 8.4 min per simulated second (9.2, 8.3 and 7.6 min for the
+first, second and third second: 27.5, 24.8 and 22.6 ms a step as the tank
+drains from 17.3k to 12.2k particles; the same run, bit for bit, took
+1,615 s another time); 0.0499 m^2/s over [1.5, 3] s (-0.2 %;
+0.0514 with the Jacobi-preconditioned solver), head 0.085 +- 0.0024 m
+(the long tank sloshes; steady from 2.65 s), 15,261 fluid = 10,183 left +
+5,078 removed; 11 isolations in 5 events in [1.5, 3] s, so
+``breakup.json`` comes from the intact sheet's tip (:mod:`sim.breakup`),
+(0.306, 0.134) m, 13 cm above the outflow level.
 
 Solver default changed for this scene: ``sigma = 0.0728 N/m`` (water at
 20 C; the paper's eq. (1) has surface tension). The solver's collision
@@ -111,7 +118,7 @@ level above the apex in the middle half of the tank (the median height of
 its surface particles plus ``d/2``); ``n_fluid``; ``steady``, whether the
 head has settled and the outflow carries ``q`` over the last second
 (:func:`steady_flags`; the run's summary says from when it holds to the
-end, measured on the quick preset: from 1.4-1.6 s). The exact
+end, measured on the quick preset: from 1.4-1.5 s). The exact
 time-mean discharge between frames, from particles crossing ``x = 0``, is
 :func:`crest_discharge`.
 
