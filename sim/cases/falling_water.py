@@ -91,8 +91,8 @@ isolations in events and breakup points (0.224, 0.349), (0.241, 0.316)
 discharge within 0.2 %. Preset ``paper`` (3 s, 60,195 steps): 1,504 s of
 wall time, 8.4 min per simulated second (9.2, 8.3 and 7.6 min for the
 first, second and third second: 27.5, 24.8 and 22.6 ms a step as the tank
-drains from 17.3k to 12.2k particles; the same run, bit for bit, took
-1,615 s another time); 0.0499 m^2/s over [1.5, 3] s (-0.2 %;
+drains from 17.3k to 12.2k particles; 1,615 s, bit for bit the same run,
+before the viscous term joined the classification pass); 0.0499 m^2/s over [1.5, 3] s (-0.2 %;
 0.0514 with the Jacobi-preconditioned solver), head 0.085 +- 0.0024 m
 (the long tank sloshes; steady from 2.65 s), 15,261 fluid = 10,183 left +
 5,078 removed; 11 isolations in 5 events in [1.5, 3] s, so
