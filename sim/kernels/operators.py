@@ -65,18 +65,19 @@ def dweight(r, re, kind):
 
 
 @njit(**JIT_PARALLEL)
-def density_divergence(pos, vel, kind, start, idx, re, wk, wk2, l0, rows):
-    """:func:`density_asymmetry` with weight ``wk``, plus the density and divergence sums with ``wk2``.
+def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, wk_lap, coef, lap_rows):
+    """The number-density sums of the scheme and what shares their neighbour loop.
 
-    One pass over the neighbours for all of them (the scheme's classifier
-    and solver weights differ, and the PPE source needs the divergence of
-    ``u*`` at the same positions). ``wk2 < 0`` skips the second density
-    (``n2`` stays 0) and takes ``wk`` for the divergence; an empty ``vel``
-    ((0, 2)) skips the divergence (``div`` stays 0). Each sum is what its
-    own pass (:func:`divergence` with ``coef = 1``) gives, bit for bit.
+    Over ``rows``: ``n, asym, nfluid`` of :func:`density_asymmetry` (weight
+    ``wk``), ``n2`` (weight ``wk2``; skipped, 0, when ``wk2 < 0``) and the
+    divergence sum ``div = sum_j (u_j - u_i) . r_ij / r^2 w2_ij`` of ``vel``
+    (``w2`` the weight ``wk2``, or ``wk`` when ``wk2 < 0``; skipped when
+    ``vel`` is empty, (0, 2)). Over ``lap_rows``: :func:`laplacian_vector`
+    of ``u`` (radius ``re_lap``, weight ``wk_lap``, factor ``coef``; skipped
+    when ``u`` is empty). Each result is bit for bit that of its own kernel
+    (same pairs, same order, same arithmetic).
 
-    Returns ``n, asym, nfluid`` (weight ``wk``), ``n2`` (weight ``wk2``) and
-    ``div = sum_j (u_j - u_i) . r_ij / r^2 w2_ij``.
+    Returns ``n, asym, nfluid, n2, div, lap``.
     """
     N = pos.shape[0]
     n = np.zeros(N)
@@ -84,9 +85,13 @@ def density_divergence(pos, vel, kind, start, idx, re, wk, wk2, l0, rows):
     div = np.zeros(N)
     asym = np.zeros(N)
     nfluid = np.zeros(N, np.int64)
+    lap = np.zeros((N, 2))
     with_div = vel.shape[0] == N
+    with_lap = u.shape[0] == N
     for i in prange(N):
-        if not rows[i]:
+        row = rows[i]
+        lrow = with_lap and lap_rows[i]
+        if not (row or lrow):
             continue
         s = 0.0
         s2 = 0.0
@@ -94,6 +99,8 @@ def density_divergence(pos, vel, kind, start, idx, re, wk, wk2, l0, rows):
         sx = 0.0
         sy = 0.0
         c = 0
+        ax = 0.0
+        ay = 0.0
         xi = pos[i, 0]
         yi = pos[i, 1]
         for k in range(start[i], start[i + 1]):
@@ -102,7 +109,7 @@ def density_divergence(pos, vel, kind, start, idx, re, wk, wk2, l0, rows):
             dy = pos[j, 1] - yi
             r2 = dx * dx + dy * dy
             r = np.sqrt(r2)
-            if r <= re:
+            if row and r <= re:
                 w = weight(r, re, wk)
                 s += w
                 w2 = w
@@ -115,13 +122,30 @@ def density_divergence(pos, vel, kind, start, idx, re, wk, wk2, l0, rows):
                 sy += w * dy
                 if kind[j] == 0:
                     c += 1
-        n[i] = s
-        n2[i] = s2
-        div[i] = sd
-        nfluid[i] = c
-        if s > 0.0:
-            asym[i] = np.sqrt(sx * sx + sy * sy) / (l0 * s)
-    return n, asym, nfluid, n2, div
+            if lrow and r <= re_lap:
+                w = weight(r, re_lap, wk_lap)
+                ax += (u[j, 0] - u[i, 0]) * w
+                ay += (u[j, 1] - u[i, 1]) * w
+        if row:
+            n[i] = s
+            n2[i] = s2
+            div[i] = sd
+            nfluid[i] = c
+            if s > 0.0:
+                asym[i] = np.sqrt(sx * sx + sy * sy) / (l0 * s)
+        if lrow:
+            lap[i, 0] = coef * ax
+            lap[i, 1] = coef * ay
+    return n, asym, nfluid, n2, div, lap
+
+
+_NONE2 = np.zeros((0, 2))
+_NONE_ROWS = np.zeros(0, np.bool_)
+
+
+def density_divergence(pos, vel, kind, start, idx, re, wk, wk2, l0, rows):
+    """:func:`density_pass` without the Laplacian: ``n, asym, nfluid, n2, div``."""
+    return density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, _NONE2, re, wk, 1.0, _NONE_ROWS)[:5]
 
 
 def density_asymmetry_two(pos, kind, start, idx, re, wk, wk2, l0, rows):
@@ -151,59 +175,15 @@ def density_asymmetry(pos, kind, start, idx, re, wk, l0, rows):
     return density_asymmetry_two(pos, kind, start, idx, re, wk, -1, l0, rows)[:3]
 
 
-@njit(**JIT_PARALLEL)
 def density_laplacian(pos, kind, start, idx, re, wk, l0, rows, u, re_lap, wk_lap, coef, lap_rows):
     """:func:`density_asymmetry` over ``rows`` and :func:`laplacian_vector` of ``u`` over ``lap_rows``, one pass.
 
     The scheme's classification at ``r^{n+1}`` and the viscous term of the
-    next step use the same positions and list. Each result is bit for bit
-    that of its own kernel (same pairs, same order, same arithmetic).
-
+    next step use the same positions and list (:func:`density_pass`).
     Returns ``n, asym, nfluid, lap``.
     """
-    N = pos.shape[0]
-    n = np.zeros(N)
-    asym = np.zeros(N)
-    nfluid = np.zeros(N, np.int64)
-    lap = np.zeros((N, 2))
-    for i in prange(N):
-        row = rows[i]
-        lrow = lap_rows[i]
-        if not (row or lrow):
-            continue
-        s = 0.0
-        sx = 0.0
-        sy = 0.0
-        c = 0
-        ax = 0.0
-        ay = 0.0
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        for k in range(start[i], start[i + 1]):
-            j = idx[k]
-            dx = pos[j, 0] - xi
-            dy = pos[j, 1] - yi
-            r = np.sqrt(dx * dx + dy * dy)
-            if row and r <= re:
-                w = weight(r, re, wk)
-                s += w
-                sx += w * dx
-                sy += w * dy
-                if kind[j] == 0:
-                    c += 1
-            if lrow and r <= re_lap:
-                w = weight(r, re_lap, wk_lap)
-                ax += (u[j, 0] - u[i, 0]) * w
-                ay += (u[j, 1] - u[i, 1]) * w
-        if row:
-            n[i] = s
-            nfluid[i] = c
-            if s > 0.0:
-                asym[i] = np.sqrt(sx * sx + sy * sy) / (l0 * s)
-        if lrow:
-            lap[i, 0] = coef * ax
-            lap[i, 1] = coef * ay
-    return n, asym, nfluid, lap
+    out = density_pass(pos, kind, start, idx, re, wk, -1, l0, rows, _NONE2, u, re_lap, wk_lap, coef, lap_rows)
+    return out[0], out[1], out[2], out[5]
 
 
 @njit(**JIT_PARALLEL)
