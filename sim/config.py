@@ -255,7 +255,9 @@ class SolverConfig(Config):
       aggregates of 6 d): CG iterations stay at 15-55 whatever the size,
       against ~2 sqrt(N) with Jacobi alone (153 and 298 on 3.4k and 14k
       unknowns of a square at 1e-8); a 17k-particle falling-water step went
-      from 40 to 28 ms. Classical AMG (``amg``) needs ~5 iterations but its
+      from 40 to 28 ms, and with the solve in numba
+      (:func:`sim.kernels.ppe.solve_two_level`) a 13k-unknown solve takes
+      5.4 ms against scipy's 13 ms for the same 21 iterations. Classical AMG (``amg``) needs ~5 iterations but its
       set-up and cycles cost more at these sizes; ILU's factorisation costs
       ten times the whole solve.
     - ``ppe_tol = 1e-4`` (relative residual): the same dam-break front and
