@@ -227,7 +227,7 @@ def test_two_level_preconditioner_agrees_with_a_direct_solve_in_few_iterations()
         solve_ppe(A, diag, b, np.zeros_like(b), tol=1e-8, maxiter=10, preconditioner="twolevel")
 
 
-def test_numba_two_level_cg_is_scipy_cg_with_the_two_level_operator():
+def test_numba_two_level_cg_is_scipy_cg_with_the_two_level_operator(monkeypatch):
     """The in-numba solve (banded coarse Cholesky) against scipy's ``cg`` with :func:`two_level`.
 
     A disordered 58 x 58 block with a free (Dirichlet) top and a hole, warm
@@ -260,6 +260,12 @@ def test_numba_two_level_cg_is_scipy_cg_with_the_two_level_operator():
     assert abs(iters - count[0]) <= 1
     assert np.abs(x - xs).max() < 1e-5 * np.abs(x_ref).max()
     assert np.abs(x - x_ref).max() < 1e-5 * np.abs(x_ref).max()
+    # a band judged too wide: the same preconditioner through scipy's cg
+    import sim.kernels.ppe as ppe
+
+    monkeypatch.setattr(ppe, "BANDED_MAX_WORK", 0)
+    wide = solve_ppe(A, diag, b, x0, tol=1e-6, maxiter=500, preconditioner="twolevel", pos=pos[urows], d=d)
+    assert wide.iters == count[0] and np.abs(wide.x - xs).max() == 0.0
     lab, nc = _aggregates(pos[urows], h)
     _, bw = _coarse_band(A.indptr, A.indices, A.data, lab, nc)
     across = int(np.ceil(0.4 / h)) + 1
