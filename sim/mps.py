@@ -134,10 +134,9 @@ class MPSScheme:
         """
         cfg = self.cfg
         dt = cfg.dt_max
-        if state.N:
-            vmax = float(ops.max_speed(state.vel, state.kind, FLUID))
-            if vmax > 0 and np.isfinite(vmax):
-                dt = min(dt, cfg.courant * cfg.d / vmax)
+        vmax = float(ops.max_speed(state.vel, state.kind, FLUID))     # 0 without fluid
+        if vmax > 0 and np.isfinite(vmax):
+            dt = min(dt, cfg.courant * cfg.d / vmax)
         if cfg.nu > 0:
             dt = min(dt, VISCOUS_SAFETY * self.lam_lap / (2 * DIM * cfg.nu))
         return float(dt)
@@ -236,12 +235,10 @@ class MPSScheme:
         lap = st = none
         if cfg.nu > 0:
             lc = self._lap_cache
-            if (lc is not None and lc[0] is pos0 and lc[1] is vel0 and len(lc[2]) == N
-                    and np.array_equal(lc[3], state.id)):
+            if lc is not None and lc[0] is pos0 and lc[1] is vel0:
                 lap = lc[2]     # computed with the classification that ended the last step
             else:
                 lap = ops.laplacian_vector(vel0, pos0, nb[0], nb[1], re_lap, self.wk, self._lap_coef, fluid)
-        self._lap_cache = None
         if cfg.sigma > 0:
             st = self._surface_tension(state, nb)
         u_star, r_star = ops.explicit_update(vel0, pos0, kind, lap, float(cfg.nu), st, -cfg.g, dt)
@@ -276,7 +273,7 @@ class MPSScheme:
         same_weight = self.wk == self.cls_wk
         with_div = cfg.ppe_source == "mixed"
         n_cls, asym, nfluid, n_star, div_sum = ops.density_divergence(
-            r_src, u_src if with_div else np.zeros((0, 2)), kind, nbs[0], nbs[1], re_n, self.cls_wk,
+            r_src, u_src if with_div else none, kind, nbs[0], nbs[1], re_n, self.cls_wk,
             -1 if same_weight else self.wk, d, active)
         if same_weight:
             n_star = n_cls
@@ -411,7 +408,7 @@ class MPSScheme:
             n, asym, nfluid, lap = ops.density_laplacian(state.pos, state.kind, nb[0], nb[1], re_n, self.cls_wk, d,
                                                          active, state.vel, self.cfg.re_lap * d, self.wk,
                                                          self._lap_coef, state.kind == FLUID)
-            self._lap_cache = (state.pos, state.vel, lap, state.id.copy())
+            self._lap_cache = (state.pos, state.vel, lap)
         else:
             n, asym, nfluid = ops.density_asymmetry(state.pos, state.kind, nb[0], nb[1], re_n, self.cls_wk, d,
                                                     active)

@@ -95,7 +95,7 @@ def _fill(pos, spos, order, cell, cell_start, ny, nx, r2, active, start, idx):
 
 
 @njit(**JIT)
-def _count_fill_serial(pos, spos, order, cell, cell_start, ny, nx, r2, active, rows):
+def _count_fill_serial(pos, spos, order, cell, cell_start, ny, nx, r2, rows):
     """Both passes on one thread over the listed ``rows`` (few active rows: waking threads costs more)."""
     N = pos.shape[0]
     cnt = np.zeros(N, np.int64)
@@ -199,8 +199,7 @@ def build_neighbours(pos: np.ndarray, r_cut: float, active: np.ndarray | None = 
     n_active = int(np.count_nonzero(active))
     if n_active < SERIAL_MAX_ROWS:
         spos = pos[order]
-        return _count_fill_serial(pos, spos, order, cell, cell_start, ny, nx, r2, active,
-                                  np.flatnonzero(active))
+        return _count_fill_serial(pos, spos, order, cell, cell_start, ny, nx, r2, np.flatnonzero(active))
     spos = _gather_pos(pos, order)
     cnt = np.empty(N, np.int64)
     _count(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt)

@@ -153,7 +153,7 @@ def density_asymmetry_two(pos, kind, start, idx, re, wk, wk2, l0, rows):
 
     Returns ``n, asym, nfluid`` (weight ``wk``) and ``n2`` (weight ``wk2``).
     """
-    return density_divergence(pos, np.zeros((0, 2)), kind, start, idx, re, wk, wk2, l0, rows)[:4]
+    return density_divergence(pos, _NONE2, kind, start, idx, re, wk, wk2, l0, rows)[:4]
 
 
 def density_asymmetry(pos, kind, start, idx, re, wk, l0, rows):
@@ -172,7 +172,7 @@ def density_asymmetry(pos, kind, start, idx, re, wk, l0, rows):
     asym : ``|sum_j w_ij r_ij| / (l0 sum_j w_ij)`` (0 with no neighbour).
     nfluid : number of FLUID neighbours within ``re``.
     """
-    return density_asymmetry_two(pos, kind, start, idx, re, wk, -1, l0, rows)[:3]
+    return density_divergence(pos, _NONE2, kind, start, idx, re, wk, -1, l0, rows)[:3]
 
 
 def density_laplacian(pos, kind, start, idx, re, wk, l0, rows, u, re_lap, wk_lap, coef, lap_rows):
