@@ -388,6 +388,9 @@ def render_frames(run_dir, frames, folder, stage: Stage, *, backend: str = "rast
             manifest["frames"][f"{i:05d}"] = digest
             _write_manifest(folder, manifest)
             bar.update(1)
+    from sim.io import clean_temporaries
+
+    clean_temporaries(folder)       # every task is done: what is left was written by a killed worker
     return len(todo), kept
 
 

@@ -117,3 +117,51 @@ def test_without_dask_the_hint_is_one_sentence(monkeypatch, capsys):
     rc = main(["sweep", "hydrostatic", "--out", "/tmp/never", "--grid", "d=0.05", "--workers", "2", "--quiet"])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "pip install 'falling-water[distributed]'" in err and err.count("\n") == 0
+
+
+def _die_in_mid_frame(marker: str, frame: int):
+    """On a worker: the raster backend's render of ``frame`` writes half its file and the
+    worker process is killed (SIGKILL) before the file is renamed, once (``marker``)."""
+    import os
+    import signal
+
+    import mistviz.backends.raster as raster
+    from sim.io import atomic_path
+
+    real = raster.render
+
+    def render(scene, png, **kw):
+        if str(png).endswith(f"frame_{frame:05d}.png"):
+            try:
+                fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            except FileExistsError:
+                return real(scene, png, **kw)
+            os.write(fd, str(os.getpid()).encode())
+            os.close(fd)
+            with atomic_path(png) as tmp:
+                tmp.write_bytes(b"\x89PNG\r\n\x1a\n half a frame")
+                os.kill(os.getpid(), signal.SIGKILL)
+        return real(scene, png, **kw)
+
+    raster.render = render
+    return os.getpid()
+
+
+def test_a_worker_killed_in_mid_frame_is_retried_and_the_movie_is_the_serial_one(tmp_path, cluster):
+    from mistviz.animate import animate
+
+    run = tmp_path / "run"
+    sim.run("dam_break", run, d=0.02, t_end=0.35, output_dt=0.05, progress=False)
+    kw = dict(width=64, height=48, background="checker", view="all")
+    marker = tmp_path / "killed"
+    pids = set(cluster.run(_die_in_mid_frame, str(marker), 3).values())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        dask = animate(run, tmp_path / "dask.mp4", client=cluster, **kw)
+        serial = animate(run, tmp_path / "serial.mp4", **kw)
+    assert marker.is_file() and int(marker.read_text()) in pids        # a worker did die in frame 3
+    assert dask["rendered"] == serial["rendered"] == 8
+    assert (tmp_path / "serial.mp4").read_bytes() == (tmp_path / "dask.mp4").read_bytes()
+    assert _bytes(tmp_path / "serial_frames") == _bytes(tmp_path / "dask_frames")
+    assert not list((tmp_path / "dask_frames").glob(".*"))          # the half-written frame is gone
+    cluster.wait_for_workers(2, timeout=60)                           # the nanny restarted it
