@@ -231,6 +231,9 @@ from .base import CaseSetup, assemble, lattice, spend_particles
 #: Withers (1997) give for free overfalls (Ervine and Falvey 1987 measured 0.3-8 % on jets from nozzles)
 TU_DEFAULT = 0.015
 
+#: kinds of landing of the nappe (``Config.pool``)
+POOL_KINDS = ("none", "basin")
+
 #: WES upstream quadrant for a vertical upstream face: (radius, x at the arc's upstream end), in H_d
 WES_ARCS = ((0.5, -0.175), (0.2, -0.276), (0.04, None))  # the last arc ends at the vertical tangent
 
@@ -238,7 +241,7 @@ WES_ARCS = ((0.5, -0.175), (0.2, -0.276), (0.04, None))  # the last arc ends at 
 @dataclass(frozen=True, kw_only=True)
 class Config(SolverConfig):
     preset: str = param("quick", "", "parameter preset applied under TOML/--set values",
-                        choices=("quick", "paper", "paper_ko", "custom"))
+                        choices=("quick", "paper", "paper_ko", "quick_pool", "paper_pool", "custom"))
     q: float = param(0.05, "m^2/s", "unit-width discharge supplied by the piston", min=0.0, min_exclusive=True)
     C_d: float = param(2.22, "m^0.5/s", "WES design discharge coefficient, q = C_d H_d^1.5",
                        min=0.0, min_exclusive=True)
@@ -263,6 +266,16 @@ class Config(SolverConfig):
                            min=0.0, min_exclusive=True)
     piston_margin: float = param(1.5, "H_d", "closest approach of the piston to the apex at t_end", min=0.0)
     breakup_t0: float = param(0.0, "s", "start of the averaging window of breakup.json (0: t_end / 2)", min=0.0)
+    pool: str = param("none", "", "where the nappe lands: none (removed at the outflow level y = 0) or "
+                      "basin (a plunge pool drained over a sill)", choices=POOL_KINDS)
+    pool_depth: float = param(0.06, "m", "plunge pool: depth of its floor below the outflow level y = 0",
+                              min=0.0, min_exclusive=True)
+    pool_length: float = param(0.40, "m", "plunge pool: distance from the weir's downstream face to the sill",
+                               min=0.0, min_exclusive=True)
+    sill_height: float = param(0.06, "m", "plunge pool: height of the sill's crest above the pool floor",
+                               min=0.0, min_exclusive=True)
+    sill_width: float = param(0.06, "m", "plunge pool: length of the sill's crest along the flow; water "
+                              "beyond its downstream edge is removed", min=0.0, min_exclusive=True)
     # solver defaults that suit this scene (the quick preset)
     d: float = param(0.01, "m", "particle diameter (lattice spacing l0)", min=0.0, min_exclusive=True)
     t_end: float = param(3.0, "s", "end time of the run", min=0.0, min_exclusive=True)
@@ -328,6 +341,29 @@ class Config(SolverConfig):
                             f"lower it (0 takes the second half of the run).")
         if self.x_out <= self.crest_end * hd + 4 * self.d:
             raise UserError(f"x_out = {self.x_out} m must lie beyond the crest's edge; raise it.")
+        if self.pool != "none":
+            _check_pool(self, hd)
+
+
+def _check_pool(cfg, hd: float) -> None:
+    """The plunge pool's parameters: one sentence for each way they can fail (``Config.__post_init__``)."""
+    d = cfg.d
+    for name in ("pool_depth", "sill_height", "sill_width"):
+        if getattr(cfg, name) < 2 * d:
+            raise UserError(f"{name} = {getattr(cfg, name)} m is under 2 particle diameters "
+                            f"(d = {d} m); raise it to at least {2 * d:g} m.")
+    y_edge = cfg.fall_height - float(wes_depth(cfg.crest_end * hd, hd))
+    y_level = -cfg.pool_depth + cfg.sill_height + 1.5 * critical_depth(cfg.q, cfg.g)
+    if y_level > y_edge - 4 * d:
+        raise UserError(f"The pool's level (sill crest + 1.5 h_c = {y_level:.3g} m) would reach the crest's "
+                        f"edge at y = {y_edge:.3g} m; lower sill_height or raise pool_depth.")
+    x_land = nappe_landing_x(cfg, y_level)
+    x_sill = cfg.crest_end * hd + cfg.pool_length
+    need = x_land + critical_depth(cfg.q, cfg.g) + 2 * d
+    if x_sill < need:
+        raise UserError(f"pool_length = {cfg.pool_length} m puts the sill at x = {x_sill:.3g} m, too close to "
+                        f"where the nappe lands on the pool (x = {x_land:.3g} m in free fall from the crest's "
+                        f"edge); raise pool_length to at least {need - cfg.crest_end * hd:.3g} m.")
 
 
 #: preset values applied under explicit TOML / --set values (defaults < preset < TOML < --set)
@@ -344,12 +380,50 @@ PRESETS = {
                  "t_end": 3.0, "dt_max": 0.5e-4, "output_dt": 0.01,
                  "weight": "standard", "gradient": "standard", "ppe_source": "standard", "wall_pressure": "ppe",
                  "collision_dist": 0.5, "repulsion_dist": 0.0, "Tu": 0.0},
+    # the quick and paper scenes with the nappe landing in a plunge pool (module docstring)
+    "quick_pool": {"d": 0.01, "tank_length": 0.5, "tank_depth": 0.5, "fall_height": 0.6, "x_out": 0.8,
+                   "t_end": 3.0, "dt_max": 5e-4, "output_dt": 0.02,
+                   "pool": "basin", "pool_depth": 0.15, "pool_length": 0.60, "sill_height": 0.15,
+                   "sill_width": 0.06},
+    "paper_pool": {"d": 0.005, "tank_length": 0.8, "tank_depth": 0.4, "fall_height": 0.6, "x_out": 0.8,
+                   "t_end": 3.0, "dt_max": 0.5e-4, "output_dt": 0.01,
+                   "pool": "basin", "pool_depth": 0.15, "pool_length": 0.60, "sill_height": 0.15,
+                   "sill_width": 0.06},
 }
 
 
 def design_head(cfg) -> float:
     """``H_d`` (m): ``cfg.H_d`` when set, else from ``q = C_d H_d^1.5``."""
     return float(cfg.H_d) if cfg.H_d > 0 else float((cfg.q / cfg.C_d) ** (2.0 / 3.0))
+
+
+def critical_depth(q: float, g: float) -> float:
+    """Critical depth ``h_c = (q^2 / g)^(1/3)`` (m) of the unit discharge ``q`` (m^2/s)."""
+    return float((q * q / g) ** (1.0 / 3.0))
+
+
+def nappe_landing_x(cfg, y_level: float) -> float:
+    """Where the nappe meets the level ``y_level`` (m), in free fall from the crest's edge.
+
+    The water passes the apex at the critical velocity ``U_c = (g q)^(1/3)``
+    and gains ``2 g Dy`` in ``U^2`` down the WES curve to its edge
+    ``(x_e, y_e)``, where it leaves along the curve's tangent (the slope
+    ``dY/dx = 1.85 x^0.85 / (2 H_d^0.85)``); the trajectory
+    ``y = y_e - U sin(a) t - g t^2 / 2`` reaches ``y_level`` at ``t``, at
+    ``x = x_e + U cos(a) t``. Friction-free and with the head at the design
+    head, so a little short of the quick preset's nappe (its breakup point,
+    0.22 m below the edge, lies 2.8 cm further out than this trajectory).
+    """
+    hd = design_head(cfg)
+    x_e = cfg.crest_end * hd
+    drop = float(wes_depth(x_e, hd))
+    y_e = cfg.fall_height - drop
+    U = np.sqrt((cfg.g * cfg.q) ** (2.0 / 3.0) + 2.0 * cfg.g * drop)
+    a = np.arctan(1.85 * x_e ** 0.85 / (2.0 * hd ** 0.85))
+    ux, uy = U * np.cos(a), U * np.sin(a)
+    fall = max(y_e - y_level, 0.0)
+    t = (-uy + np.sqrt(uy * uy + 2.0 * cfg.g * fall)) / cfg.g
+    return float(x_e + ux * t)
 
 
 # --------------------------------------------------------------------------- crest geometry
@@ -536,7 +610,22 @@ class Geometry:
     y_level0: float   # initial water level
     y_wall_top: float
     x_end: float      # downstream edge of the crest curve
-    face: np.ndarray  # crest face polyline
+    face: np.ndarray  # crest face polyline (down to the pool floor when there is a pool)
+    pool: "PoolGeometry | None" = None
+
+
+@dataclass(frozen=True)
+class PoolGeometry:
+    """The plunge pool (m): floor, sill and the levels it settles to."""
+
+    y_floor: float    # top face of the floor
+    x_sill: float     # upstream face of the sill
+    x_sill_end: float  # downstream edge of the sill's crest: water beyond it is removed
+    y_sill: float     # the sill's crest
+    h_c: float        # critical depth of q over the sill
+    level: float      # expected level of the pool, y_sill + 1.5 h_c
+    x_land: float     # where the nappe meets that level (:func:`nappe_landing_x`)
+    face: np.ndarray  # floor and sill polyline, from the weir's foot to the sill's downstream edge
 
 
 def geometry(cfg: Config) -> Geometry:
@@ -548,11 +637,36 @@ def geometry(cfg: Config) -> Geometry:
     y_apex = cfg.fall_height
     y_p0 = y_apex - cfg.tank_depth
     arcs, (x_u, _) = wes_upstream_arcs(H_d)
+    x_end = cfg.crest_end * H_d
+    pool = pool_geometry(cfg, x_end) if cfg.pool != "none" else None
     face = crest_face(H_d, d, crest_end=cfg.crest_end, seg_len=cfg.seg_len, y_apex=y_apex,
-                      y_up_bottom=y_p0 - nl * d, y_down_bottom=-nl * d)
+                      y_up_bottom=y_p0 - nl * d, y_down_bottom=-nl * d if pool is None else pool.y_floor)
     return Geometry(H_d=H_d, L=L, V=cfg.q / L, x_u=x_u, x_tank0=x_u - L, y_apex=y_apex,
                     y_piston0=y_p0, y_level0=y_apex + cfg.level0 * H_d,
-                    y_wall_top=y_apex + cfg.freeboard * H_d, x_end=cfg.crest_end * H_d, face=face)
+                    y_wall_top=y_apex + cfg.freeboard * H_d, x_end=x_end, face=face, pool=pool)
+
+
+def pool_geometry(cfg: Config, x_end: float) -> PoolGeometry:
+    """The plunge pool of ``cfg``: its lengths rounded to whole particles (:class:`PoolGeometry`).
+
+    The floor lies ``pool_depth`` below the outflow level, the sill's
+    upstream face ``pool_length`` downstream of the weir's face, its crest
+    ``sill_height`` above the floor and ``sill_width`` long. Over the sill the
+    flow passes the critical depth ``h_c``; the pool, nearly at rest, stands
+    at the specific energy of critical flow above the crest, ``1.5 h_c``
+    (Bélanger's minimum of ``E = h + q^2 / (2 g h^2)``; a broad-crested weir).
+    """
+    d = cfg.d
+    whole = lambda v: max(1, int(round(v / d))) * d    # noqa: E731
+    y_floor = -whole(cfg.pool_depth)
+    x_sill = x_end + whole(cfg.pool_length)
+    y_sill = y_floor + whole(cfg.sill_height)
+    x_sill_end = x_sill + whole(cfg.sill_width)
+    h_c = critical_depth(cfg.q, cfg.g)
+    level = y_sill + 1.5 * h_c
+    face = np.array([[x_end, y_floor], [x_sill, y_floor], [x_sill, y_sill], [x_sill_end, y_sill]])
+    return PoolGeometry(y_floor=y_floor, x_sill=x_sill, x_sill_end=x_sill_end, y_sill=y_sill, h_c=h_c,
+                        level=level, x_land=nappe_landing_x(cfg, level), face=face)
 
 
 def solid_polygon(geo: Geometry, d: float, n_layers: int) -> np.ndarray:
@@ -675,7 +789,10 @@ def make_diagnostics(geo: Geometry, d: float, q_strip: float, q: float):
         seen["removed"].append(int(state.removed))
         t, h, rem = (np.asarray(seen[k], float) for k in ("t", "head", "removed"))
         steady = _steady_at(t, h, rem, len(t) - 1, d, q, STEADY_WINDOW)
-        return {"q_crest": q_crest, "head": head, "n_fluid": int(np.count_nonzero(fl)), "steady": steady}
+        row = {"q_crest": q_crest, "head": head, "n_fluid": int(np.count_nonzero(fl)), "steady": steady}
+        if geo.pool is not None:
+            row["pool_level"] = pool_level(state, geo.pool)
+        return row
 
     def history(rows) -> None:
         for r in rows:
@@ -684,6 +801,17 @@ def make_diagnostics(geo: Geometry, d: float, q_strip: float, q: float):
             seen["removed"].append(int(r.get("removed", 0)))
 
     return diagnostics, history
+
+
+def pool_level(state, pool: PoolGeometry) -> float:
+    """The measured level of the plunge pool (m): the median height, plus ``d/2``, of the
+    SURFACE particles between ``h_c`` downstream of the nappe's landing and ``h_c / 2``
+    upstream of the sill (the calm part of the pool, before the drawdown over the sill);
+    NaN when none is there."""
+    x, y = state.pos[:, 0], state.pos[:, 1]
+    x0, x1 = pool.x_land + pool.h_c, pool.x_sill - 0.5 * pool.h_c
+    top = (state.kind == FLUID) & (state.label == SURFACE) & (x > x0) & (x < x1) & (y > pool.y_floor)
+    return float(np.median(y[top]) + 0.5 * state.d) if top.any() else float("nan")
 
 
 def wall_polylines(cfg: Config) -> list:
@@ -705,13 +833,24 @@ def wall_polylines(cfg: Config) -> list:
     y_base = float(crest[:, 1].min())
     y_p0 = geo.y_piston0
     x0, xu = geo.x_tank0, geo.x_u
-    return [
+    walls = [
         Wall(name="crest", face=geo.face, solid="right", thickness=t, polygon=crest),
         Wall(name="left wall", face=[(x0, geo.y_wall_top), (x0, y_p0 - t)], solid="right", thickness=t,
              polygon=[(x0 - t, y_base), (x0, y_base), (x0, geo.y_wall_top), (x0 - t, geo.y_wall_top)]),
         Wall(name="piston", face=[(x0, y_p0), (xu, y_p0)], solid="right", thickness=t,
              polygon=[(x0, y_p0 - t), (xu, y_p0 - t), (xu, y_p0), (x0, y_p0)], velocity=(0.0, geo.V)),
     ]
+    pool = geo.pool
+    if pool is not None:
+        # the back of the pool is the weir's downstream face, part of "crest" down to the floor
+        xe, yf, xs, xse, ys = geo.x_end, pool.y_floor, pool.x_sill, pool.x_sill_end, pool.y_sill
+        walls += [
+            Wall(name="pool floor", face=[(xe, yf), (xs, yf)], solid="right", thickness=t,
+                 polygon=[(xe, yf - t), (xs, yf - t), (xs, yf), (xe, yf)]),
+            Wall(name="pool sill", face=[(xs, yf), (xs, ys), (xse, ys)], solid="right", thickness=t,
+                 polygon=[(xs, yf - t), (xse, yf - t), (xse, ys), (xs, ys)]),
+        ]
+    return walls
 
 
 def build(cfg: Config) -> CaseSetup:
@@ -724,8 +863,10 @@ def build(cfg: Config) -> CaseSetup:
     cand = lattice(geo.x_tank0, 0.0, geo.y_piston0, geo.y_level0, d)
 
     # crest: wall and dummy layers behind the face
-    spend_particles(nl * np.linalg.norm(np.diff(geo.face, axis=0), axis=1).sum() / d, d)
-    layers = face_layers(geo.face, d, nl)
+    # with a pool, one polyline from the tank down the weir, along the floor and over the sill
+    face = geo.face if geo.pool is None else np.vstack([geo.face, geo.pool.face[1:]])
+    spend_particles(nl * np.linalg.norm(np.diff(face, axis=0), axis=1).sum() / d, d)
+    layers = face_layers(face, d, nl)
     crest_pos = np.concatenate(layers)
     crest_kind = np.concatenate([np.full(len(p), WALL if k < cfg.n_wall else DUMMY, np.int8)
                                  for k, p in enumerate(layers)])
@@ -744,10 +885,19 @@ def build(cfg: Config) -> CaseSetup:
     solid = solid_polygon(geo, d, nl)
     ok = (~_inside_polygon(cand, solid)) & (_segment_distance(cand, geo.face) >= 0.5 * d * (1 - 1e-6))
     fluid = cand[ok]
+    pool = geo.pool
+    if pool is not None:
+        # the pool full to the sill's crest, at rest
+        fluid = np.vstack([fluid, lattice(geo.x_end, pool.x_sill, pool.y_floor, pool.y_sill, d)])
 
     state = assemble(fluid, [(crest_pos, crest_kind), (left, left_kind),
                              (piston, piston_kind, (0.0, geo.V))], d)
-    domain = (geo.x_tank0 - (nl + 2) * d, cfg.x_out, 0.0, geo.y_wall_top + 0.2)
+    if pool is None:
+        domain = (geo.x_tank0 - (nl + 2) * d, cfg.x_out, 0.0, geo.y_wall_top + 0.2)
+    else:
+        # the pool drains over the sill: water beyond the sill's downstream edge is removed
+        domain = (geo.x_tank0 - (nl + 2) * d, pool.x_sill_end, pool.y_floor - (nl + 2) * d,
+                  geo.y_wall_top + 0.2)
     n_wall = int(np.count_nonzero(state.kind == WALL))
     n_dummy = int(np.count_nonzero(state.kind == DUMMY))
     info = {
@@ -760,6 +910,10 @@ def build(cfg: Config) -> CaseSetup:
         "n_piston": int(len(piston)), "n_total": int(state.N),
         "reynolds": cfg.q / cfg.nu if cfg.nu > 0 else float("inf"),
     }
+    if pool is not None:
+        info.update({"pool_level": pool.level, "pool_floor": pool.y_floor, "pool_sill_x": pool.x_sill,
+                     "pool_sill_y": pool.y_sill, "pool_sill_end": pool.x_sill_end, "pool_h_c": pool.h_c,
+                     "pool_landing_x": pool.x_land})
     diagnostics, history = make_diagnostics(geo, d, cfg.q_strip, cfg.q)
     return CaseSetup(state=state, domain=domain, diagnostics=diagnostics, history=history,
                      info=info, walls=wall_polylines(cfg))
