@@ -24,6 +24,14 @@ Definitions (SPEC.md section 1, after Gotoh et al. 2003):
   surface are not part of the jet) that began in the averaging window
   ``[t0, t1]`` (default: the second half of the run, after the start-up
   surge).
+* Splashes of a plunge pool (``info_pool_level`` in ``run.toml``, the
+  height of the pool's still surface): isolations born downstream of the
+  apex at most ``pool_band_d`` (:data:`POOL_BAND_D`, 3) particle diameters
+  above the pool level come from the nappe's impact, not from the jet's
+  breakup. They are left out of the breakup point's events and counted
+  apart (``n_splash``, ``n_splash_events``); the intact sheet's tip and the
+  centreline are sought above that band only (the pool is joined to the
+  nappe and is no part of it).
 * Isolations within ``edge_d`` (3) particle diameters of the outflow edges of
   the domain (``info_y_outflow``, ``info_x_outflow`` in ``run.toml``) are
   left out: a clump that straddles the outflow level loses its lower part to
@@ -59,9 +67,13 @@ highest wall particle within ``d`` of ``x = 0``.
 
 ``breakup.json`` (read by the mist model): ``{"x": m, "y": m, "U_s": m/s,
 "theta": deg below horizontal, "x_fws": m, "t_window": [t0, t1], "n_events":
-int, "n_births": int, "method": "events" | "intact"}`` (``n_events`` and
+int, "n_births": int, "method": "events" | "intact", "n_splash": int,
+"n_splash_events": int, "pool_level": m | null}`` (``n_events`` and
 ``n_births``: the events in the window and the isolations in them, whichever
-method placed the point; ``method``: the one that did). Command line:
+method placed the point; ``method``: the one that did; ``n_splash`` and
+``n_splash_events``: the pool's splash isolations in the window and the
+events among them, 0 without a pool; ``pool_level``: the level that
+separated them, null without a pool). Command line:
 ``python -m sim.breakup RUN_DIR [--t0 T0] [--t1 T1] [--method
 events|intact|auto] [--min-life S] [--pair-dt S]`` (default ``auto``).
 
@@ -85,7 +97,10 @@ from .state import BULK, FLUID, ISOLATED, SURFACE, WALL
 
 #: pair distance of an isolation event, in d (the search circle r = 2.1 d of the paper)
 EVENT_RADIUS = 2.1
-KEYS = ("x", "y", "U_s", "theta", "x_fws", "t_window", "n_events", "n_births", "method")
+KEYS = ("x", "y", "U_s", "theta", "x_fws", "t_window", "n_events", "n_births", "method", "n_splash",
+        "n_splash_events", "pool_level")
+#: births up to this height above a plunge pool's level (in d) are its splashes
+POOL_BAND_D = 3.0
 #: two isolations at most this far apart in time (s) "appear together"
 PAIR_DT = 0.05
 #: isolations that end (the particle rejoins the water) sooner than this (s) are left out
@@ -226,10 +241,13 @@ def _apex(run_dir: Path, frames: list[dict]) -> tuple[float, float]:
     return 0.0, float(top + 0.5 * d)
 
 
-def _jet_profile(frame: dict, x0: float, x1: float, along: str) -> tuple[np.ndarray, np.ndarray]:
-    """Per strip of width d from ``x0`` to ``x1``: strip index and the jet's centre (or top) y."""
+def _jet_profile(frame: dict, x0: float, x1: float, along: str,
+                 y_min: float = -np.inf) -> tuple[np.ndarray, np.ndarray]:
+    """Per strip of width d from ``x0`` to ``x1``: strip index and the jet's centre (or top) y,
+    from the water above ``y_min``."""
     d = frame["d"]
-    body = (frame["kind"] == FLUID) & ((frame["label"] == BULK) | (frame["label"] == SURFACE))
+    body = ((frame["kind"] == FLUID) & ((frame["label"] == BULK) | (frame["label"] == SURFACE))
+            & (frame["pos"][:, 1] > y_min))
     x, y = frame["pos"][body, 0], frame["pos"][body, 1]
     sel = (x >= x0) & (x < x1)
     if not sel.any():
@@ -253,8 +271,9 @@ def _jet_profile(frame: dict, x0: float, x1: float, along: str) -> tuple[np.ndar
     return strips, val
 
 
-def intact_tip(frame: dict, x_apex: float) -> np.ndarray | None:
-    """Lowest particle downstream of ``x_apex`` of the largest connected water body, or None."""
+def intact_tip(frame: dict, x_apex: float, y_min: float = -np.inf) -> np.ndarray | None:
+    """Lowest particle downstream of ``x_apex`` and above ``y_min`` of the largest connected
+    water body, or None."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
@@ -268,7 +287,7 @@ def intact_tip(frame: dict, x_apex: float) -> np.ndarray | None:
     g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     _, lab = connected_components(g, directed=False)
     main = lab == np.bincount(lab).argmax()
-    jet = main & (P[:, 0] > x_apex)
+    jet = main & (P[:, 0] > x_apex) & (P[:, 1] > y_min)
     if not jet.any():
         return None
     return P[jet][np.argmin(P[jet, 1])]
@@ -305,8 +324,9 @@ def surface_velocities(frames: list[dict], point, radius_d: float = 5.0) -> np.n
 
 
 def centreline(frames: list[dict], apex: tuple[float, float], x_end: float,
-               along: str = "centre") -> np.ndarray | None:
-    """Time-mean centreline (or upper edge) of the nappe from the apex x to ``x_end``.
+               along: str = "centre", y_min: float = -np.inf) -> np.ndarray | None:
+    """Time-mean centreline (or upper edge) of the nappe from the apex x to ``x_end``,
+    from the water above ``y_min`` (a plunge pool's splash band).
 
     (K, 2) polyline: the strip means of :func:`_jet_profile` over ``frames``,
     preceded by the point at the apex x extrapolated linearly from the first
@@ -320,7 +340,7 @@ def centreline(frames: list[dict], apex: tuple[float, float], x_end: float,
     acc = np.zeros(nstrip)
     cnt = np.zeros(nstrip)
     for f in frames:
-        k, v = _jet_profile(f, xa, x_end, along)
+        k, v = _jet_profile(f, xa, x_end, along, y_min)
         inside = k < nstrip
         acc[k[inside]] += v[inside]
         cnt[k[inside]] += 1
@@ -337,10 +357,12 @@ def centreline(frames: list[dict], apex: tuple[float, float], x_end: float,
 def breakup_from_frames(frames: list[dict], apex: tuple[float, float], t_window=None, *,
                         radius_d: float = 5.0, along: str = "centre", method: str = "events",
                         edges: tuple[float, float] | None = None, edge_d: float = 3.0,
-                        pair_dt: float = PAIR_DT, min_life: float = MIN_LIFE) -> dict:
+                        pair_dt: float = PAIR_DT, min_life: float = MIN_LIFE,
+                        pool_level: float = np.nan, pool_band_d: float = POOL_BAND_D) -> dict:
     """The breakup point of a sequence of snapshots (module docstring); keys :data:`KEYS`.
 
-    ``edges`` is ``(y_outflow, x_outflow)`` of the domain, or None.
+    ``edges`` is ``(y_outflow, x_outflow)`` of the domain, or None; ``pool_level``
+    the still surface of a plunge pool (m), NaN without one.
     """
     if along not in ("centre", "front"):
         raise ValueError(f"along must be 'centre' or 'front', not {along!r}")
@@ -357,7 +379,10 @@ def breakup_from_frames(frames: list[dict], apex: tuple[float, float], t_window=
     keep = (births[:, 0] >= t0) & (births[:, 0] <= t1) & (births[:, 1] > apex[0])
     if edges is not None:
         keep &= (births[:, 2] > edges[0] + edge_d * d) & (births[:, 1] < edges[1] - edge_d * d)
-    births = births[keep]
+    y_min = pool_level + pool_band_d * d if np.isfinite(pool_level) else -np.inf
+    splash = keep & (births[:, 2] <= y_min)
+    s_groups, _ = events_from_births(births[splash], d, pair_dt=pair_dt, min_life=min_life)
+    births = births[keep & ~splash]
     groups, lasting = events_from_births(births, d, pair_dt=pair_dt, min_life=min_life)
     in_events = np.concatenate(groups) if groups else np.zeros(0, np.int64)
     win = [f for f in frames if t0 <= f["t"] <= t1]
@@ -372,7 +397,7 @@ def breakup_from_frames(frames: list[dict], apex: tuple[float, float], t_window=
                             f"or use method='intact'.")
         xb, yb = births[in_events, 1:3].mean(0)
     else:
-        tips = [intact_tip(f, apex[0]) for f in win]
+        tips = [intact_tip(f, apex[0], y_min) for f in win]
         tips = np.array([p for p in tips if p is not None]).reshape(-1, 2)
         if len(tips) == 0:
             raise UserError(f"No water downstream of the crest in [{t0:.4g}, {t1:.4g}] s; run the case longer.")
@@ -391,14 +416,15 @@ def breakup_from_frames(frames: list[dict], apex: tuple[float, float], t_window=
     if xb <= xa:
         x_fws = float(np.hypot(xb - xa, yb - ya))
     else:
-        poly = centreline(win, apex, xb + 2 * d, along)
+        poly = centreline(win, apex, xb + 2 * d, along, y_min)
         if poly is None:
             x_fws = float(np.hypot(xb - xa, yb - ya))
         else:
             x_fws = _arc_to_nearest(poly, np.array([xb, yb]))
     return {"x": float(xb), "y": float(yb), "U_s": U_s, "theta": theta, "x_fws": x_fws,
             "t_window": [t0, t1], "n_events": len(groups), "n_births": int(len(in_events)),
-            "method": "events" if use_events else "intact"}
+            "method": "events" if use_events else "intact", "n_splash": int(splash.sum()),
+            "n_splash_events": len(s_groups), "pool_level": float(pool_level) if np.isfinite(pool_level) else None}
 
 
 def compute_breakup(run_dir: str | Path, t_window=None, *, apex=None, radius_d: float = 5.0,
@@ -416,6 +442,8 @@ def compute_breakup(run_dir: str | Path, t_window=None, *, apex=None, radius_d: 
     method : ``"events"`` (the paper's mean of isolation events), ``"intact"``
         (the mean tip of the intact sheet) or ``"auto"``.
     edge_d : events this close (in d) to the outflow edges named in ``run.toml`` are left out.
+    A plunge pool's level comes from ``run.toml`` (``info_pool_level``); its splashes are
+    counted apart from the jet's isolations.
 
     Returns
     -------
@@ -429,7 +457,14 @@ def compute_breakup(run_dir: str | Path, t_window=None, *, apex=None, radius_d: 
     if "info_y_outflow" in info and "info_x_outflow" in info:
         edges = (float(info["info_y_outflow"]), float(info["info_x_outflow"]))
     return breakup_from_frames(frames, apex, t_window, radius_d=radius_d, along=along, method=method,
-                               edges=edges, edge_d=edge_d, pair_dt=pair_dt, min_life=min_life)
+                               edges=edges, edge_d=edge_d, pair_dt=pair_dt, min_life=min_life,
+                               pool_level=pool_level_of(info))
+
+
+def pool_level_of(info: dict) -> float:
+    """The plunge pool's level from the ``run.toml`` entries ``info`` (``info_pool_level``), NaN if none."""
+    v = info.get("info_pool_level", np.nan)
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else float("nan")
 
 
 def write_breakup(run_dir: str | Path, t_window=None, **kw) -> Path:
@@ -443,6 +478,9 @@ def write_breakup(run_dir: str | Path, t_window=None, **kw) -> Path:
 def how_placed(r: dict) -> str:
     """How a :func:`compute_breakup` result was placed, in words (for run summaries)."""
     counts = f"{r['n_births']} isolations in {r['n_events']} events"
+    if r.get("pool_level") is not None:
+        counts += (f"; pool splashes apart: {r['n_splash']} isolations, {r['n_splash_events']} events, "
+                   f"born below {r['pool_level']:.3f} m + {POOL_BAND_D:g} d")
     if r["method"] == "events":
         return f"the mean of {counts}"
     return f"the intact sheet's mean tip ({counts}; the events need {MIN_BIRTHS})"

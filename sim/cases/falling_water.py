@@ -952,6 +952,15 @@ def finalize(out, cfg: Config, summary) -> str:
         if np.isfinite(since) and since > window[0] + 0.1 * (window[1] - window[0]):
             lines.append(f"note: the averaging window starts at {window[0]:.3g} s, before the steady state; "
                          f"set breakup_t0 to {since:.3g} or later")
+    if rows and "pool_level" in rows[-1]:
+        t = np.array([r["t"] for r in rows])
+        lv = np.array([r["pool_level"] for r in rows], float)
+        sel = (t >= window[0]) & (t <= window[1]) & np.isfinite(lv)
+        pool = geometry(cfg).pool
+        if sel.any():
+            lines.append(f"pool level in [{window[0]:.3g}, {window[1]:.3g}] s: {lv[sel].mean():.4f} +- "
+                         f"{lv[sel].std():.4f} m (sill crest {pool.y_sill:.3f} m + 1.5 h_c = {pool.level:.4f} m; "
+                         f"{(lv[sel].mean() - pool.y_sill) / pool.h_c:.2f} h_c above the crest)")
     try:
         qd = crest_discharge(out, window)["q"]
         lines.append(f"discharge over the crest in [{window[0]:.3g}, {window[1]:.3g}] s: {qd:.4f} m^2/s "

@@ -28,8 +28,12 @@ Pool births (``kind = "pool"``)
     uniform in ``[splash_f_lo, splash_f_hi]``, ``alpha`` uniform in
     ``[splash_alpha_lo, splash_alpha_hi]`` and the azimuth uniform around the
     vertical (the crown of a splash is axisymmetric about the impact point).
-    ``U_i``, the impact speed, is the mean speed of the surface particles
-    near the pool births (as for the jet). Droplets that fall back onto the
+    The pool births are cut into ``n_sources`` classes of equal count along
+    ``x`` (a splash near the impact and one from the roller downstream of it
+    take their own speeds); a class's ``U_i``, the impact speed, is the mean
+    speed of the surface particles near its births (as for the jet), its
+    ``x`` the mean ``x`` of its births, the place by which
+    :func:`sim.mist.io.cloud_class` finds it. Droplets that fall back onto the
     pool are absorbed (NaN from the first output age after they touch it).
     Defaults ``f`` in [0.1, 0.4], ``alpha`` in [45, 85] deg: secondary
     droplets shed from the rim of a splash crown, which rises steeply from
@@ -140,8 +144,29 @@ def jet_edges(s: np.ndarray, n: int) -> np.ndarray:
     return e
 
 
+def pool_classes(x: np.ndarray, n: int) -> np.ndarray:
+    """Class (0, 1, ...) of each pool birth at ``x``: ``n`` classes along x, each birth in the
+    class whose mean x is nearest (the rule of :func:`sim.mist.io.cloud_class`).
+
+    Starts from classes of equal count (:func:`jet_edges`) and moves each birth to the
+    nearest class mean until none moves (Lloyd's iteration in one dimension, which
+    converges in a few steps); empty classes are dropped, the classes numbered along x.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    e = jet_edges(x, n)
+    k = np.clip(np.searchsorted(e[1:-1], x, side="right"), 0, len(e) - 2)
+    for _ in range(100):
+        used = np.unique(k)
+        means = np.array([x[k == c].mean() for c in used])
+        new = np.argmin(np.abs(x[:, None] - means[None, :]), axis=1)
+        if np.array_equal(new, np.searchsorted(used, k)):
+            break
+        k = new
+    return np.searchsorted(np.unique(k), k)
+
+
 def sources_from_frames(frames: list[dict], apex: tuple[float, float], *, n_sources: int = 4,
-                        t_window=None, pool_level: float = math.nan, pool_band_d: float = 3.0,
+                        t_window=None, pool_level: float = math.nan, pool_band_d: float = breakup.POOL_BAND_D,
                         fallback: Source | None = None) -> SourceMap:
     """The source classes of a sequence of snapshots (module docstring).
 
@@ -160,7 +185,8 @@ def sources_from_frames(frames: list[dict], apex: tuple[float, float], *, n_sour
     jet = down & ~pool
     line = np.zeros((0, 2))
     if jet.any():
-        line = breakup.centreline(win, apex, float(births[jet, 1].max()) + 2 * d) if len(win) else None
+        y_min = pool_level + band if math.isfinite(pool_level) else -math.inf
+        line = breakup.centreline(win, apex, float(births[jet, 1].max()) + 2 * d, y_min=y_min) if len(win) else None
         if line is None:
             line = np.zeros((0, 2))
     out: list[Source] = []
@@ -188,16 +214,20 @@ def sources_from_frames(frames: list[dict], apex: tuple[float, float], *, n_sour
         raise UserError("No isolated particle was born downstream of the crest in this run; "
                         "run the case longer or give U_s, theta and x_fws with --set.")
     if pool.any():
-        U, _, _, _ = _pooled(_birth_velocities(frames, births[pool]))
         b = births[pool]
-        out.append(Source(kind=POOL, name="pool0", U_s=0.0, theta=0.0, x_fws=0.0,
-                          x=float(b[:, 1].mean()), y=float(b[:, 2].mean()), n_births=int(pool.sum()),
-                          U_i=U if math.isfinite(U) else 0.0))
+        k = pool_classes(b[:, 1], n_sources)
+        vels = _birth_velocities(frames, b)
+        for c in range(int(k.max()) + 1):
+            sel = np.flatnonzero(k == c)
+            U, _, _, _ = _pooled([vels[i] for i in sel])
+            out.append(Source(kind=POOL, name=f"pool{c}", U_s=0.0, theta=0.0, x_fws=0.0,
+                              x=float(b[sel, 1].mean()), y=float(b[sel, 2].mean()), n_births=len(sel),
+                              U_i=U if math.isfinite(U) else 0.0))
     return SourceMap(sources=tuple(out), jet_line=np.asarray(line, dtype=np.float64).reshape(-1, 2),
                      pool_level=float(pool_level), pool_band=float(band), apex_x=float(apex[0]))
 
 
-def sources_from_run(run_dir: str | Path, *, n_sources: int = 4, pool_band_d: float = 3.0,
+def sources_from_run(run_dir: str | Path, *, n_sources: int = 4, pool_band_d: float = breakup.POOL_BAND_D,
                      fallback: Source | None = None) -> SourceMap | None:
     """The source classes of a run folder, or None when it holds fewer than two frames.
 
@@ -212,9 +242,7 @@ def sources_from_run(run_dir: str | Path, *, n_sources: int = 4, pool_band_d: fl
         return None
     frames = breakup._frames(run_dir)
     apex = breakup._apex(run_dir, frames)
-    info = breakup._run_info(run_dir)
-    level = info.get("info_pool_level", math.nan)
-    level = float(level) if isinstance(level, (int, float)) and not isinstance(level, bool) else math.nan
+    level = breakup.pool_level_of(breakup._run_info(run_dir))
     win = None
     bj = run_dir / "breakup.json"
     if bj.is_file():
