@@ -373,7 +373,9 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
         z = np.abs(s_layer.points[:, 2]).max()
         lo[2], hi[2] = min(lo[2], -z), max(hi[2], z)
     if camera is None:
-        camera = view_camera(view, data, s_bodies, ground, fluid_lo, fluid_hi, lo, hi, aspect=aspect)
+        pool = pool_outline(walls) if view == "pool" else None
+        camera = view_camera(view, data, s_bodies, ground, fluid_lo, fluid_hi, lo, hi, aspect=aspect,
+                             pool=pool)
     cam = camera
     bg = _background(background, ground, d, lo, hi)
     return Scene(camera=cam, meshes=tuple(meshes), spheres=tuple(spheres), volumes=tuple(volumes),
@@ -413,8 +415,24 @@ def _structure(data, walls, draw: bool, depth: float, d: float, water_xy, params
     return MeshLayer("structure", p, f, CONCRETE, n, prisms=tuple(solids)), bodies, ground
 
 
+def pool_outline(walls) -> np.ndarray | None:
+    """(P, 2) points of the plunge pool's walls (those of ``walls.json`` named ``pool ...``),
+    or None when the walls name no pool."""
+    from .geometry import structure as gs
+
+    wf = gs.load_walls(walls)
+    if wf is None:
+        return None
+    pts = [w.polygon for w in wf["walls"] if w.name.startswith("pool")]
+    return np.concatenate(pts) if pts else None
+
+
+#: the pool view reaches this fraction of the pool's length above its walls (the nappe's last part)
+POOL_VIEW_RISE = 0.4
+
+
 def view_camera(view: str, data, bodies, ground_y, fluid_lo, fluid_hi, lo, hi, *,
-                aspect: float = 4.0 / 3.0) -> Camera:
+                aspect: float = 4.0 / 3.0, pool: np.ndarray | None = None) -> Camera:
     """The camera of a named view (:data:`VIEWS`), from the default direction of
     :func:`default_camera`.
 
@@ -424,9 +442,10 @@ def view_camera(view: str, data, bodies, ground_y, fluid_lo, fluid_hi, lo, hi, *
     the water accelerating over the crest, not the slow water of the tank), with the structure inside
     that box's x-range, down to the ground; the whole fluid when fewer than
     ten particles are that fast (water at rest). ``all``: the fluid, the
-    structure and the ground. ``pool``: where the water lands; no case of this
-    toolkit has a plunge pool (the falling water leaves the domain at the
-    outflow level), so ``pool`` is the ``all`` view.
+    structure and the ground. ``pool``: where the water lands: the box of the
+    plunge pool's walls (``pool``, from :func:`pool_outline`), up to
+    ``POOL_VIEW_RISE`` (0.4) of its length above them, where the nappe comes
+    down into it; the ``all`` view when the scene has no pool.
     """
     if view not in VIEWS:
         raise UserError(f"Unknown view {view!r}; choose from {', '.join(VIEWS)}.")
@@ -454,6 +473,11 @@ def view_camera(view: str, data, bodies, ground_y, fluid_lo, fluid_hi, lo, hi, *
         else:
             lo = np.array([fluid_lo[0], min(fluid_lo[1], lo[1]), fluid_lo[2]])
             hi = np.array(fluid_hi)
+    elif view == "pool" and pool is not None and len(pool):
+        plo, phi = pool.min(axis=0), pool.max(axis=0)
+        top = phi[1] + POOL_VIEW_RISE * (phi[0] - plo[0])
+        lo = np.array([plo[0] - data["d"], plo[1], fluid_lo[2]])
+        hi = np.array([phi[0] + data["d"], top, fluid_hi[2]])
     return default_camera(lo, hi, aspect=aspect)
 
 

@@ -18,7 +18,7 @@ Commands
 ``--layers`` with no names draws the background only. ``--view`` picks a
 named framing (``mistviz.build.view_camera``: ``jet``, the default, the
 falling water from the crest to where it lands; ``all``, the whole scene;
-``pool``, the same as ``all``, since no case here has a plunge pool);
+``pool``, the plunge pool where the nappe lands, ``all`` without one);
 ``--camera`` reads the numbers of a camera from a TOML file
 (``mistviz.build.load_camera``: ``position``, ``focal_point``, ``view_up``,
 ``view_angle``). A movie keeps one camera for all its frames, that of the
@@ -82,7 +82,7 @@ def _scene_args(p: argparse.ArgumentParser) -> None:
                    metavar="LAYER", help=f"layers to draw, from {', '.join(LAYERS)} "
                    "(default: structure slab beads mist; none: background only)")
     p.add_argument("--view", choices=VIEWS, default=None,
-                   help="named camera: jet (default: crest to landing), all, pool (= all: no plunge pool)")
+                   help="named camera: jet (default: crest to landing), all, pool (the plunge pool; all without one)")
     p.add_argument("--camera", type=Path, metavar="CAMERA.toml",
                    help="camera from a TOML file: position, focal_point, view_up, view_angle")
     p.add_argument("--background", choices=BACKGROUNDS, default="daylight",

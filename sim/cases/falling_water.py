@@ -224,7 +224,7 @@ import numpy as np
 
 from ..config import SolverConfig, param
 from ..errors import UserError
-from ..state import DUMMY, FLUID, SURFACE, WALL
+from ..state import DUMMY, FLUID, ISOLATED, SURFACE, WALL
 from .base import CaseSetup, assemble, lattice, spend_particles
 
 #: default turbulence intensity of the flow over the crest: the middle of the 0-3 % that Ervine, Falvey and
@@ -348,16 +348,20 @@ class Config(SolverConfig):
 def _check_pool(cfg, hd: float) -> None:
     """The plunge pool's parameters: one sentence for each way they can fail (``Config.__post_init__``)."""
     d = cfg.d
-    for name in ("pool_depth", "sill_height", "sill_width"):
+    for name in ("pool_depth", "sill_height"):
         if getattr(cfg, name) < 2 * d:
             raise UserError(f"{name} = {getattr(cfg, name)} m is under 2 particle diameters "
                             f"(d = {d} m); raise it to at least {2 * d:g} m.")
+    nl = cfg.n_wall + cfg.n_dummy
+    if cfg.sill_width < nl * d - 1e-12:
+        raise UserError(f"sill_width = {cfg.sill_width} m is thinner than the sill's {nl} wall layers "
+                        f"({nl * d:g} m at d = {d} m); raise it to at least {nl * d:g} m.")
     y_edge = cfg.fall_height - float(wes_depth(cfg.crest_end * hd, hd))
     y_level = -cfg.pool_depth + cfg.sill_height + 1.5 * critical_depth(cfg.q, cfg.g)
     if y_level > y_edge - 4 * d:
-        raise UserError(f"The pool's level (sill crest + 1.5 h_c = {y_level:.3g} m) would reach the crest's "
-                        f"edge at y = {y_edge:.3g} m; lower sill_height or raise pool_depth.")
-    x_land = nappe_landing_x(cfg, y_level)
+        raise UserError(f"The pool's level (up to sill crest + 1.5 h_c = {y_level:.3g} m) would reach the "
+                        f"crest's edge at y = {y_edge:.3g} m; lower sill_height or raise pool_depth.")
+    x_land = nappe_landing_x(cfg, y_level - 0.5 * critical_depth(cfg.q, cfg.g))   # at the reference level
     x_sill = cfg.crest_end * hd + cfg.pool_length
     need = x_land + critical_depth(cfg.q, cfg.g) + 2 * d
     if x_sill < need:
@@ -623,7 +627,7 @@ class PoolGeometry:
     x_sill_end: float  # downstream edge of the sill's crest: water beyond it is removed
     y_sill: float     # the sill's crest
     h_c: float        # critical depth of q over the sill
-    level: float      # expected level of the pool, y_sill + 1.5 h_c
+    level: float      # reference level of the pool, y_sill + h_c (:func:`pool_geometry`)
     x_land: float     # where the nappe meets that level (:func:`nappe_landing_x`)
     face: np.ndarray  # floor and sill polyline, from the weir's foot to the sill's downstream edge
 
@@ -652,9 +656,14 @@ def pool_geometry(cfg: Config, x_end: float) -> PoolGeometry:
     The floor lies ``pool_depth`` below the outflow level, the sill's
     upstream face ``pool_length`` downstream of the weir's face, its crest
     ``sill_height`` above the floor and ``sill_width`` long. Over the sill the
-    flow passes the critical depth ``h_c``; the pool, nearly at rest, stands
-    at the specific energy of critical flow above the crest, ``1.5 h_c``
-    (Bélanger's minimum of ``E = h + q^2 / (2 g h^2)``; a broad-crested weir).
+    flow passes the critical depth ``h_c``. The pool's reference level
+    ``level`` is the sill's crest plus ``h_c``: a still pool over a broad
+    crest would stand at the specific energy of critical flow, ``1.5 h_c``
+    (Bélanger's minimum of ``E = h + q^2 / (2 g h^2)``), over a sharp crest
+    at ``1.26 h_c`` (Rehbock's discharge coefficient), but here the plunging
+    nappe's wall jet reaches the sill with its momentum and the water leaves
+    lower: the quick_pool preset's measured level is 1.09 h_c above the
+    crest (module docstring).
     """
     d = cfg.d
     whole = lambda v: max(1, int(round(v / d))) * d    # noqa: E731
@@ -663,7 +672,7 @@ def pool_geometry(cfg: Config, x_end: float) -> PoolGeometry:
     y_sill = y_floor + whole(cfg.sill_height)
     x_sill_end = x_sill + whole(cfg.sill_width)
     h_c = critical_depth(cfg.q, cfg.g)
-    level = y_sill + 1.5 * h_c
+    level = y_sill + h_c
     face = np.array([[x_end, y_floor], [x_sill, y_floor], [x_sill, y_sill], [x_sill_end, y_sill]])
     return PoolGeometry(y_floor=y_floor, x_sill=x_sill, x_sill_end=x_sill_end, y_sill=y_sill, h_c=h_c,
                         level=level, x_land=nappe_landing_x(cfg, level), face=face)
@@ -804,14 +813,26 @@ def make_diagnostics(geo: Geometry, d: float, q_strip: float, q: float):
 
 
 def pool_level(state, pool: PoolGeometry) -> float:
-    """The measured level of the plunge pool (m): the median height, plus ``d/2``, of the
-    SURFACE particles between ``h_c`` downstream of the nappe's landing and ``h_c / 2``
-    upstream of the sill (the calm part of the pool, before the drawdown over the sill);
-    NaN when none is there."""
+    """The measured level of the plunge pool (m).
+
+    Between ``h_c`` downstream of the nappe's landing and ``h_c / 2`` upstream
+    of the sill (the pool beyond the plunge, before the drawdown over the
+    sill), the water is cut into columns of width ``d``; the top of a column
+    is its highest fluid particle that is not isolated, plus ``d / 2``; the
+    level is the median top (the surface particles of the pockets that the
+    plunge drags under would pull a median of all surface particles down).
+    NaN when no water is there.
+    """
+    d = state.d
     x, y = state.pos[:, 0], state.pos[:, 1]
     x0, x1 = pool.x_land + pool.h_c, pool.x_sill - 0.5 * pool.h_c
-    top = (state.kind == FLUID) & (state.label == SURFACE) & (x > x0) & (x < x1) & (y > pool.y_floor)
-    return float(np.median(y[top]) + 0.5 * state.d) if top.any() else float("nan")
+    sel = (state.kind == FLUID) & (state.label != ISOLATED) & (x > x0) & (x < x1) & (y > pool.y_floor)
+    if not sel.any():
+        return float("nan")
+    col = np.floor((x[sel] - x0) / d).astype(np.int64)
+    top = np.full(int(col.max()) + 1, -np.inf)
+    np.maximum.at(top, col, y[sel])
+    return float(np.median(top[np.isfinite(top)]) + 0.5 * d)
 
 
 def wall_polylines(cfg: Config) -> list:
@@ -863,8 +884,11 @@ def build(cfg: Config) -> CaseSetup:
     cand = lattice(geo.x_tank0, 0.0, geo.y_piston0, geo.y_level0, d)
 
     # crest: wall and dummy layers behind the face
-    # with a pool, one polyline from the tank down the weir, along the floor and over the sill
-    face = geo.face if geo.pool is None else np.vstack([geo.face, geo.pool.face[1:]])
+    # with a pool, one polyline from the tank down the weir, along the floor and over the sill, whose
+    # last column stands d/2 inside the sill's downstream face (a wall's face lies d/2 off its particles)
+    face = geo.face
+    if geo.pool is not None:
+        face = np.vstack([geo.face, geo.pool.face[1:] - [[0.0, 0.0], [0.0, 0.0], [0.5 * d, 0.0]]])
     spend_particles(nl * np.linalg.norm(np.diff(face, axis=0), axis=1).sum() / d, d)
     layers = face_layers(face, d, nl)
     crest_pos = np.concatenate(layers)
@@ -959,8 +983,9 @@ def finalize(out, cfg: Config, summary) -> str:
         pool = geometry(cfg).pool
         if sel.any():
             lines.append(f"pool level in [{window[0]:.3g}, {window[1]:.3g}] s: {lv[sel].mean():.4f} +- "
-                         f"{lv[sel].std():.4f} m (sill crest {pool.y_sill:.3f} m + 1.5 h_c = {pool.level:.4f} m; "
-                         f"{(lv[sel].mean() - pool.y_sill) / pool.h_c:.2f} h_c above the crest)")
+                         f"{lv[sel].std():.4f} m, {(lv[sel].mean() - pool.y_sill) / pool.h_c:.2f} h_c above the "
+                         f"sill's crest at {pool.y_sill:.3f} m (h_c = {pool.h_c:.4f} m; a still pool over a broad "
+                         f"crest: 1.5 h_c)")
     try:
         qd = crest_discharge(out, window)["q"]
         lines.append(f"discharge over the crest in [{window[0]:.3g}, {window[1]:.3g}] s: {qd:.4f} m^2/s "

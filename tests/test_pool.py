@@ -1,0 +1,230 @@
+"""The plunge pool of the falling-water case (``pool = "basin"``): geometry, mass, level, splashes.
+
+The coarse run: d = 2 cm (H_d = 4 d), a tank 0.4 m long, a pool 0.45 m long
+from the weir's face to the sill, its floor 0.14 m below the outflow level
+and the sill 0.14 m high (its crest at y = 0), 2.4 s simulated, laminar
+(about 11 s of CPU on 2 cores). Tiers and tolerances:
+
+* Mass: fluid plus removed particles equal the initial count in every row of
+  the log (exact), and water left over the sill (more than 100 particles).
+* Level: over [1.6, 2.4] s the measured pool level
+  (:func:`sim.cases.falling_water.pool_level`) lies within 0.6 h_c of the
+  reference level, the sill's crest plus h_c (measured 1.2 h_c above the
+  crest, 0.2 h_c over the reference). Without the removal beyond the sill the
+  pool would rise by q / L_pool = 0.11 m/s, 2.6 h_c in the 1.5 s since the
+  nappe landed; with the removal at the old outflow level y = 0 the pool
+  would drain down to its floor: both miss.
+* Splashes: the breakup point's isolations and the pool's splashes are apart:
+  ``n_splash`` of ``breakup.json`` is the count of births in the window
+  downstream of the apex and at most 3 d above the pool level (exact), and no
+  birth of the jet's events lies in that band.
+* Walls: ``walls.json`` holds the pool's floor and sill, the crest's face goes
+  down to the floor (the back of the pool); every wall and dummy particle of
+  the quick_pool scene lies in a wall polygon and no fluid particle does.
+* Mist: each pool splash class's impact speed is the mean surface speed near
+  its own births (to 1e-12), and ``cloud_class`` sends every splash birth to
+  the pool class of nearest mean x.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from sim import breakup, io
+from sim.cases import falling_water as fw
+from sim.errors import UserError
+from sim.simulation import resolve_case_config, run
+from sim.state import BULK, DUMMY, FLUID, ISOLATED, SURFACE, WALL
+
+SETS = ["preset=quick_pool", "d=0.02", "tank_length=0.4", "tank_depth=0.42", "fall_height=0.6", "level0=1.2",
+        "dt_max=1e-3", "output_dt=0.02", "t_end=2.4", "breakup_t0=1.2", "Tu=0", "pool_length=0.45",
+        "pool_depth=0.14", "sill_height=0.14", "sill_width=0.08"]
+
+
+@pytest.fixture(scope="module")
+def pool_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pool_run")
+    cfg = resolve_case_config(fw, None, SETS)
+    summary = run("falling_water", cfg, out=out, progress=False, vtu=False)
+    return cfg, out, summary
+
+
+def _inside(pts, ring):
+    a, b = ring, np.roll(ring, -1, axis=0)
+    x, y = pts[:, :1], pts[:, 1:2]
+    cond = (a[:, 1] > y) != (b[:, 1] > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+    return (np.count_nonzero(cond & (x < xc), axis=1) % 2) == 1
+
+
+def test_pool_walls_hold_the_wall_particles_and_the_pool_starts_full_to_the_sill():
+    cfg = resolve_case_config(fw, None, ["preset=quick_pool"])
+    setup = fw.build(cfg)
+    st, info = setup.state, setup.info
+    names = [w.name for w in setup.walls]
+    assert names == ["crest", "left wall", "piston", "pool floor", "pool sill"]
+    crest, floor, sill = setup.walls[0], setup.walls[3], setup.walls[4]
+    assert crest.face[-1].tolist() == pytest.approx([info["x_crest_edge"], -0.15])   # the back of the pool
+    assert np.allclose(floor.face, [[info["x_crest_edge"], -0.15], [info["pool_sill_x"], -0.15]], atol=1e-12)
+    assert np.allclose(sill.face[1:], [[info["pool_sill_x"], 0.0], [info["pool_sill_end"], 0.0]], atol=1e-12)
+    inside = np.zeros(st.N, bool)
+    for w in setup.walls:
+        inside |= _inside(st.pos, w.polygon)
+    solid = (st.kind == WALL) | (st.kind == DUMMY)
+    assert np.count_nonzero(~inside[solid]) == 0 and np.count_nonzero(inside[st.kind == FLUID]) == 0
+    # the pool: 60 columns x 15 rows of water at rest below the sill's crest; removal past the sill
+    fl = st.kind == FLUID
+    in_pool = fl & (st.pos[:, 0] > info["x_crest_edge"]) & (st.pos[:, 1] < 0.0)
+    assert np.count_nonzero(in_pool) == 60 * 15
+    assert st.pos[in_pool, 1].max() == pytest.approx(-0.005) and st.pos[in_pool, 1].min() == pytest.approx(-0.145)
+    assert setup.domain[1] == pytest.approx(info["pool_sill_end"]) and setup.domain[2] < -0.15
+    assert info["pool_level"] == pytest.approx(fw.critical_depth(0.05, 9.81))           # sill crest 0 + h_c
+    # off by default, and then nothing of the pool is built
+    plain = fw.build(resolve_case_config(fw, None, ["preset=quick"]))
+    assert "pool_level" not in plain.info and [w.name for w in plain.walls] == names[:3]
+    assert plain.domain[2] == 0.0
+
+
+@pytest.mark.parametrize("sets,phrase", [
+    (["pool_length=0.25"], "too close to where the nappe lands"),
+    (["sill_height=0.01"], "sill_height = 0.01 m is under 2 particle diameters"),
+    (["sill_width=0.03"], "thinner than the sill's 4 wall layers"),
+    (["sill_height=0.7", "pool_depth=0.2"], "would reach the crest's edge"),
+])
+def test_bad_pool_parameters_are_refused_in_one_sentence(sets, phrase):
+    with pytest.raises(UserError) as exc:
+        resolve_case_config(fw, None, ["preset=quick_pool", *sets])
+    msg = str(exc.value)
+    assert phrase in msg and msg.endswith(".") and msg.count(". ") == 0 and "\n" not in msg
+
+
+def test_landing_point_is_the_free_fall_from_the_crest_edge():
+    """The trajectory of :func:`nappe_landing_x` against an explicit integration of the fall."""
+    cfg = resolve_case_config(fw, None, ["preset=quick_pool"])
+    hd = fw.design_head(cfg)
+    xe, drop = hd, float(fw.wes_depth(hd, hd))
+    U = math.sqrt((9.81 * 0.05) ** (2 / 3) + 2 * 9.81 * drop)
+    a = math.atan(1.85 / 2)                                 # dY/dx at x = H_d
+    x, y, vx, vy, dt = xe, 0.6 - drop, U * math.cos(a), -U * math.sin(a), 1e-6
+    while y > 0.063:
+        x, y, vy = x + vx * dt, y + vy * dt - 0.5 * 9.81 * dt * dt, vy - 9.81 * dt
+    assert fw.nappe_landing_x(cfg, 0.063) == pytest.approx(x, abs=1e-5)
+    assert 0.28 < x < 0.30
+
+
+def test_mass_is_exact_and_water_leaves_over_the_sill(pool_run):
+    cfg, out, summary = pool_run
+    log = summary.log
+    n0 = log[0]["n_fluid"]
+    assert all(r["n_fluid"] + r["removed"] == n0 for r in log)
+    assert log[-1]["removed"] > 100
+    # everything removed went over the sill: no fluid particle is left beyond it or under the floor
+    last = io.read_snapshot(io.list_frames(out)[-1])
+    fl = last["kind"] == FLUID
+    assert last["pos"][fl, 0].max() <= fw.geometry(cfg).pool.x_sill_end
+    assert last["pos"][fl, 1].min() > fw.geometry(cfg).pool.y_floor
+
+
+def test_pool_level_settles_near_the_sill_crest_plus_the_critical_depth(pool_run):
+    cfg, out, summary = pool_run
+    pool = fw.geometry(cfg).pool
+    t = np.array([r["t"] for r in summary.log])
+    lv = np.array([r["pool_level"] for r in summary.log])
+    sel = t >= 1.6
+    mean = float(np.nanmean(lv[sel]))
+    print(f"coarse pool: level {mean:.4f} m = {(mean - pool.y_sill) / pool.h_c:.2f} h_c above the sill, "
+          f"reference {pool.level:.4f} m, wall {summary.wall_s:.0f} s")
+    assert np.isfinite(lv[sel]).all()
+    assert abs(mean - pool.level) < 0.6 * pool.h_c
+    assert "pool level in" in summary.notes
+
+
+def test_splash_births_are_counted_apart_from_the_jet(pool_run):
+    cfg, out, summary = pool_run
+    r = json.loads((out / "breakup.json").read_text())
+    assert tuple(r) == breakup.KEYS
+    d = cfg.d
+    level = fw.geometry(cfg).pool.level
+    assert r["pool_level"] == pytest.approx(level)
+    frames = breakup._frames(out)
+    b = breakup.births_from_frames(frames)
+    t0, t1 = r["t_window"]
+    info = breakup._run_info(out)
+    edges = (info["info_y_outflow"], info["info_x_outflow"])     # the brink of the sill: 3 d left out
+    inwin = ((b[:, 0] >= t0) & (b[:, 0] <= t1) & (b[:, 1] > 0.0) & (b[:, 2] > edges[0] + 3 * d)
+             & (b[:, 1] < edges[1] - 3 * d))
+    band = b[:, 2] <= level + breakup.POOL_BAND_D * d
+    assert r["n_splash"] == int(np.count_nonzero(inwin & band)) > 0
+    # the jet's events come from the births above the band only
+    jet = b[inwin & ~band]
+    groups, _ = breakup.events_from_births(jet, d)
+    assert r["n_events"] == len(groups) and r["n_births"] == sum(len(g) for g in groups)
+    assert all(jet[g, 2].min() > level + breakup.POOL_BAND_D * d for g in groups)
+    # the jet's tip and centreline: above the band (the pool joins the nappe and is no part of it)
+    assert r["y"] > level + breakup.POOL_BAND_D * d
+
+
+def test_each_splash_class_takes_its_impact_speed_from_its_own_births(pool_run):
+    from sim.mist.io import cloud_class
+    from sim.mist.sources import POOL, RADIUS_D, pool_classes, sources_from_run
+
+    cfg, out, summary = pool_run
+    smap = sources_from_run(out, n_sources=3)
+    pools = [s for s in smap.sources if s.kind == POOL]
+    assert len(pools) >= 2 and smap.pool_level == pytest.approx(fw.geometry(cfg).pool.level)
+    frames = breakup._frames(out)
+    b = breakup.births_from_frames(frames)
+    mine = (b[:, 1] > 0.0) & (b[:, 2] <= smap.pool_level + smap.pool_band)
+    k = pool_classes(b[mine, 1], 3)
+    times = np.array([f["t"] for f in frames])
+    speeds = []
+    for c, src in enumerate(pools):
+        sel = b[mine][k == c]
+        assert src.n_births == len(sel) and src.x == pytest.approx(sel[:, 1].mean(), abs=1e-12)
+        v = [breakup.surface_velocities([frames[int(np.searchsorted(times, t0 + 1e-9, side="right") - 1)]],
+                                        (x, y), RADIUS_D) for t0, x, y in sel[:, :3]]
+        v = np.concatenate(v)
+        assert src.U_i == pytest.approx(np.hypot(v[:, 0], v[:, 1]).mean(), rel=1e-12)
+        speeds.append(src.U_i)
+    assert np.ptp(speeds) > 0.05 * max(speeds)           # the classes differ: each its own place
+    # the mist file's rule: each splash birth to the pool class of nearest mean x
+    kinds = np.array([s.kind for s in smap.sources])
+    src = {"source_kind": kinds, "source_x": np.array([s.x for s in smap.sources]),
+           "source_lo": np.array([s.lo for s in smap.sources]), "jet_line": smap.jet_line,
+           "pool_level": smap.pool_level, "pool_band": smap.pool_band, "apex_x": smap.apex_x}
+    got = cloud_class(src, b[mine, 1:3])
+    first_pool = int(np.flatnonzero(kinds == POOL)[0])
+    assert np.array_equal(got, first_pool + k)
+
+
+def test_splash_classes_of_two_places_keep_their_own_speeds():
+    """Two splash places on a flat pool, fast water (3 m/s) near one and slow (0.5 m/s) near the
+    other: two pool classes, each with the speed of its own place (exactly: the surface
+    velocities there are uniform)."""
+    from sim.mist.sources import JET, POOL, Source, sources_from_frames
+
+    d, level = 0.01, 0.05
+    x = np.arange(0.1, 0.7, d)
+    pos = np.column_stack([x, np.full_like(x, level - 0.5 * d)])
+    vel = np.where((x < 0.4)[:, None], [[3.0, 0.0]], [[0.5, 0.0]])
+    births = np.array([[0.25, level + d], [0.27, level + d], [0.55, level + d], [0.57, level + 2 * d]])
+    P = np.vstack([pos, pos - [0.0, d], births + [0.0, 0.02]])
+    V = np.vstack([vel, vel, np.zeros((4, 2))])
+    n = len(x)
+    lab = np.r_[np.full(n, SURFACE), np.full(n, BULK), np.full(4, ISOLATED)]
+    t0 = np.r_[np.full(2 * n, np.nan), [0.01, 0.01, 0.01, 0.01]]
+    ip = np.vstack([np.full((2 * n, 2), np.nan), births])
+    frames = [{"t": t, "d": d, "id": np.arange(len(P)), "pos": P, "vel": V, "kind": np.full(len(P), FLUID),
+               "label": lab if t > 0 else np.where(lab == ISOLATED, BULK, lab), "iso_t0": t0, "iso_pos": ip}
+              for t in (0.0, 0.02, 0.04)]
+    fallback = Source(kind=JET, name="jet0", U_s=2.0, theta=60.0, x_fws=0.1)
+    smap = sources_from_frames(frames, (0.0, 0.6), n_sources=2, pool_level=level, fallback=fallback)
+    pools = [s for s in smap.sources if s.kind == POOL]
+    assert [s.n_births for s in pools] == [2, 2]
+    assert pools[0].U_i == pytest.approx(3.0, rel=1e-12) and pools[1].U_i == pytest.approx(0.5, rel=1e-12)
+    assert pools[0].x == pytest.approx(0.26) and pools[1].x == pytest.approx(0.56)
