@@ -228,3 +228,43 @@ def test_splash_classes_of_two_places_keep_their_own_speeds():
     assert [s.n_births for s in pools] == [2, 2]
     assert pools[0].U_i == pytest.approx(3.0, rel=1e-12) and pools[1].U_i == pytest.approx(0.5, rel=1e-12)
     assert pools[0].x == pytest.approx(0.26) and pools[1].x == pytest.approx(0.56)
+
+
+def test_pool_view_frames_the_basin():
+    """``--view pool`` with the pool's walls: the floor's ends, the sill and the water where the nappe
+    lands are in the frame and the basin spans more than 45 % of its width (measured 55 %, the
+    slab's 0.4 m depth takes the rest); in the ``all`` view under 30 % (measured 23 %: the tank and
+    the whole fall share the frame); without a pool the pool view is the all view."""
+    import warnings
+
+    from mistviz.backends.common import project
+    from mistviz.build import build_scene
+
+    cfg = resolve_case_config(fw, None, ["preset=quick_pool"])
+    setup = fw.build(cfg)
+    st = setup.state
+    data = {"pos": st.pos, "vel": st.vel, "kind": st.kind, "d": st.d, "t": 0.0}
+    walls = {"walls": setup.walls, "ground_y": setup.walls[3].polygon[:, 1].min()}
+    w, h = 1600, 900
+    cams = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for view in ("pool", "all"):
+            cams[view] = build_scene(data, layers=("structure",), walls=walls, view=view, aspect=w / h).camera
+    pool = fw.geometry(cfg).pool
+    pts = np.array([[cfg.crest_end * fw.design_head(cfg), pool.y_floor, 0.0], [pool.x_sill_end, pool.y_sill, 0.0],
+                    [pool.x_land, pool.level, 0.0]])
+    span = {}
+    for view, cam in cams.items():
+        uv, _ = project(cam, pts, w, h)
+        span[view] = np.ptp(uv[:2, 0]) / w
+        if view == "pool":
+            assert np.all((uv >= 0) & (uv < [w, h]))
+    assert span["pool"] > 0.45 and span["all"] < 0.3
+    plain = fw.build(resolve_case_config(fw, None, ["preset=quick"]))
+    pd = {"pos": plain.state.pos, "vel": plain.state.vel, "kind": plain.state.kind, "d": 0.01, "t": 0.0}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a, b = (build_scene(pd, layers=("structure",), walls={"walls": plain.walls, "ground_y": 0.0}, view=v,
+                            aspect=w / h).camera for v in ("pool", "all"))
+    assert a == b
