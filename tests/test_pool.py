@@ -179,6 +179,8 @@ def test_each_splash_class_takes_its_impact_speed_from_its_own_births(pool_run):
     assert len(pools) >= 2 and smap.pool_level == pytest.approx(fw.geometry(cfg).pool.level)
     frames = breakup._frames(out)
     b = breakup.births_from_frames(frames)
+    info = breakup._run_info(out)
+    b = b[(b[:, 2] > info["info_y_outflow"] + 3 * cfg.d) & (b[:, 1] < info["info_x_outflow"] - 3 * cfg.d)]
     mine = (b[:, 1] > 0.0) & (b[:, 2] <= smap.pool_level + smap.pool_band)
     k = pool_classes(b[mine, 1], 3)
     times = np.array([f["t"] for f in frames])

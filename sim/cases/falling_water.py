@@ -40,6 +40,7 @@ crest apex):
 * The ``domain`` box: fluid below the outflow level ``y = 0``, beyond the
   downstream edge ``x = x_out`` or left of the tank is removed and counted by
   the time loop.
+* With ``pool = "basin"`` the nappe lands in a plunge pool instead (below).
 
 Design head. The WES crest is designed for the head ``H_d`` at which its
 discharge is ``q = C_d H_d^1.5``; ``C_d = 2.22 m^0.5/s`` is the design
@@ -178,6 +179,25 @@ walls or with the mixed source instead (the other options as they are:
 the weight, the gradient, the collision distance alone do not save it);
 with mirror walls the d = 1 cm run still blows up between 0.2 and 0.3 s
 (the step falls to 1.6e-6 s) and the tank is empty by 0.4 s.
+
+Plunge pool (``pool = "basin"``, presets ``quick_pool`` and ``paper_pool``).
+The weir's downstream face goes on down to a floor ``pool_depth`` below the
+outflow level; ``pool_length`` downstream of the face a sill rises
+``sill_height`` above the floor with a crest ``sill_width`` long. The face,
+the floor and the sill are one wall polyline with the crest's ``n_wall +
+n_dummy`` layers (:func:`face_layers`), so the corners hold particles as the
+crest's do. The pool starts full to the sill's crest with water at rest; the
+water that passes the sill's downstream edge is removed and counted (the
+domain ends there, and reaches below the floor), so the pool drains over a
+free overfall and its level settles near the sill's crest plus the critical
+depth ``h_c = (q^2 / g)^(1/3)`` (6.3 cm for q = 0.05 m^2/s; the reference
+level ``pool_level`` of ``run.toml``, :func:`pool_geometry`). The
+parameters are checked at once: the sill must lie beyond where the nappe
+meets the pool (:func:`nappe_landing_x`, free fall from the crest's edge)
+by ``h_c + 2 d``, and the pool must stay below the crest's edge. The mist's
+pool splash classes (:mod:`sim.mist.sources`) and the breakup point's
+splash count (:mod:`sim.breakup`) take their band from ``pool_level``;
+the log's ``pool_level`` is the measured level (:func:`pool_level`).
 
 Diagnostics logged with each frame (:func:`make_diagnostics`): ``q_crest``,
 the unit discharge through the vertical line ``x = 0`` over the apex,
@@ -662,7 +682,7 @@ def pool_geometry(cfg: Config, x_end: float) -> PoolGeometry:
     (Bélanger's minimum of ``E = h + q^2 / (2 g h^2)``), over a sharp crest
     at ``1.26 h_c`` (Rehbock's discharge coefficient), but here the plunging
     nappe's wall jet reaches the sill with its momentum and the water leaves
-    lower: the quick_pool preset's measured level is 1.09 h_c above the
+    lower: the quick_pool preset's measured level is 1.03 h_c above the
     crest (module docstring).
     """
     d = cfg.d

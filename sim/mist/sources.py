@@ -167,8 +167,13 @@ def pool_classes(x: np.ndarray, n: int) -> np.ndarray:
 
 def sources_from_frames(frames: list[dict], apex: tuple[float, float], *, n_sources: int = 4,
                         t_window=None, pool_level: float = math.nan, pool_band_d: float = breakup.POOL_BAND_D,
-                        fallback: Source | None = None) -> SourceMap:
+                        fallback: Source | None = None, edges: tuple[float, float] | None = None,
+                        edge_d: float = 3.0) -> SourceMap:
     """The source classes of a sequence of snapshots (module docstring).
+
+    ``edges`` is ``(y_outflow, x_outflow)`` of the domain: births within ``edge_d`` d of
+    them are left out, as for the breakup point (:mod:`sim.breakup`: water that loses its
+    neighbours to the removal there reads as newly isolated; a pool's sill edge is one).
 
     ``fallback`` is the single jet source used when no birth lies downstream of the apex,
     and gives its ``U_s`` and ``theta`` to a class with no surface particle near its births.
@@ -179,6 +184,8 @@ def sources_from_frames(frames: list[dict], apex: tuple[float, float], *, n_sour
         t_window = (0.5 * times[-1], float(times[-1]))
     win = [f for f in frames if t_window[0] <= f["t"] <= t_window[1]] or frames
     births = breakup.births_from_frames(frames)
+    if edges is not None and len(births):
+        births = births[(births[:, 2] > edges[0] + edge_d * d) & (births[:, 1] < edges[1] - edge_d * d)]
     band = pool_band_d * d if math.isfinite(pool_level) else math.nan
     down = births[:, 1] > apex[0] if len(births) else np.zeros(0, bool)
     pool = down & (births[:, 2] <= pool_level + band) if math.isfinite(pool_level) else np.zeros_like(down)
@@ -231,8 +238,9 @@ def sources_from_run(run_dir: str | Path, *, n_sources: int = 4, pool_band_d: fl
                      fallback: Source | None = None) -> SourceMap | None:
     """The source classes of a run folder, or None when it holds fewer than two frames.
 
-    The apex and the pool level come from ``run.toml`` (``info_apex_x``,
-    ``info_apex_y``, ``info_pool_level``), the averaging window of the
+    The apex, the pool level and the outflow edges come from ``run.toml``
+    (``info_apex_x``, ``info_apex_y``, ``info_pool_level``, ``info_y_outflow``,
+    ``info_x_outflow``), the averaging window of the
     centreline from ``breakup.json`` (``t_window``) when it has one.
     """
     run_dir = Path(run_dir)
@@ -242,7 +250,11 @@ def sources_from_run(run_dir: str | Path, *, n_sources: int = 4, pool_band_d: fl
         return None
     frames = breakup._frames(run_dir)
     apex = breakup._apex(run_dir, frames)
-    level = breakup.pool_level_of(breakup._run_info(run_dir))
+    info = breakup._run_info(run_dir)
+    level = breakup.pool_level_of(info)
+    edges = None
+    if "info_y_outflow" in info and "info_x_outflow" in info:
+        edges = (float(info["info_y_outflow"]), float(info["info_x_outflow"]))
     win = None
     bj = run_dir / "breakup.json"
     if bj.is_file():
@@ -253,7 +265,7 @@ def sources_from_run(run_dir: str | Path, *, n_sources: int = 4, pool_band_d: fl
         except (OSError, json.JSONDecodeError, AttributeError):
             win = None
     return sources_from_frames(frames, apex, n_sources=n_sources, t_window=win, pool_level=level,
-                               pool_band_d=pool_band_d, fallback=fallback)
+                               pool_band_d=pool_band_d, fallback=fallback, edges=edges)
 
 
 def splash_velocities(n: int, U_i: float, seed: int, stream: int, f_lo: float, f_hi: float,
