@@ -427,8 +427,8 @@ def pool_outline(walls) -> np.ndarray | None:
     return np.concatenate(pts) if pts else None
 
 
-#: the pool view reaches this fraction of the pool's length above its walls (where the nappe comes down)
-POOL_VIEW_RISE = 0.25
+#: the pool view reaches this fraction of the pool's length above its walls (the nappe coming down)
+POOL_VIEW_RISE = 0.5
 
 
 def view_camera(view: str, data, bodies, ground_y, fluid_lo, fluid_hi, lo, hi, *,
@@ -444,7 +444,7 @@ def view_camera(view: str, data, bodies, ground_y, fluid_lo, fluid_hi, lo, hi, *
     ten particles are that fast (water at rest). ``all``: the fluid, the
     structure and the ground. ``pool``: where the water lands: the box of the
     plunge pool's walls (``pool``, from :func:`pool_outline`), up to
-    ``POOL_VIEW_RISE`` (0.25) of its length above them, where the nappe comes
+    ``POOL_VIEW_RISE`` (0.5) of its length above them, where the nappe comes
     down into it; the ``all`` view when the scene has no pool.
     """
     if view not in VIEWS:

@@ -234,9 +234,10 @@ def test_splash_classes_of_two_places_keep_their_own_speeds():
 
 def test_pool_view_frames_the_basin():
     """``--view pool`` with the pool's walls: the floor's ends, the sill and the water where the nappe
-    lands are in the frame and the basin spans more than 45 % of its width (measured 55 %, the
-    slab's 0.4 m depth takes the rest); in the ``all`` view under 30 % (measured 23 %: the tank and
-    the whole fall share the frame); without a pool the pool view is the all view."""
+    lands are in the frame and the basin spans more than 35 % of its width (measured 42 %: the
+    slab's 0.4 m depth and half the pool's length of the fall above it share the frame), and 1.5
+    times what it spans in the ``all`` view (measured 23 %: the tank and the whole fall); without a
+    pool the pool view is the all view."""
     import warnings
 
     from mistviz.backends.common import project
@@ -262,7 +263,7 @@ def test_pool_view_frames_the_basin():
         span[view] = np.ptp(uv[:2, 0]) / w
         if view == "pool":
             assert np.all((uv >= 0) & (uv < [w, h]))
-    assert span["pool"] > 0.45 and span["all"] < 0.3
+    assert span["pool"] > 0.35 and span["pool"] > 1.5 * span["all"]
     plain = fw.build(resolve_case_config(fw, None, ["preset=quick"]))
     pd = {"pos": plain.state.pos, "vel": plain.state.vel, "kind": plain.state.kind, "d": 0.01, "t": 0.0}
     with warnings.catch_warnings():
