@@ -3,14 +3,14 @@
 The coarse run: d = 2 cm (H_d = 4 d), a tank 0.4 m long, a pool 0.45 m long
 from the weir's face to the sill, its floor 0.14 m below the outflow level
 and the sill 0.14 m high (its crest at y = 0), 2.4 s simulated, laminar
-(about 11 s of CPU on 2 cores). Tiers and tolerances:
+(11 s of CPU; 24-27 s of wall time on the 2 shared cores). Tiers and tolerances:
 
 * Mass: fluid plus removed particles equal the initial count in every row of
   the log (exact), and water left over the sill (more than 100 particles).
 * Level: over [1.6, 2.4] s the measured pool level
   (:func:`sim.cases.falling_water.pool_level`) lies within 0.6 h_c of the
-  reference level, the sill's crest plus h_c (measured 1.2 h_c above the
-  crest, 0.2 h_c over the reference). Without the removal beyond the sill the
+  reference level, the sill's crest plus h_c (measured 1.01 h_c above the
+  crest). Without the removal beyond the sill the
   pool would rise by q / L_pool = 0.11 m/s, 2.6 h_c in the 1.5 s since the
   nappe landed; with the removal at the old outflow level y = 0 the pool
   would drain down to its floor: both miss.
