@@ -198,6 +198,16 @@ by ``h_c + 2 d``, and the pool must stay below the crest's edge. The mist's
 pool splash classes (:mod:`sim.mist.sources`) and the breakup point's
 splash count (:mod:`sim.breakup`) take their band from ``pool_level``;
 the log's ``pool_level`` is the measured level (:func:`pool_level`).
+Measured, preset ``quick_pool`` (3 s, 3,764 fluid particles, 6,125 steps,
+246 s of wall time at a load of 6-8): discharge over the crest 0.0495
+m^2/s over [1.5, 3] s (-0.9 %); fluid plus removed 3,764 in every frame;
+outflow over the sill 0.0481 m^2/s over [2, 3] s; pool level 0.065 +-
+0.007 m above the sill's crest over [1.5, 3] s, 1.03 h_c (a still pool
+over a broad crest would stand at 1.5 h_c; the plunging jet's wall jet
+reaches the sill with its momentum, and a pool 0.6 m long does not calm
+it); steady from 2.54 s; the breakup point is the intact sheet's tip
+(0.266, 0.260) m (13 isolations in 5 events above the pool), and the
+pool's 75 splash isolations (2 events) are counted apart.
 
 Diagnostics logged with each frame (:func:`make_diagnostics`): ``q_crest``,
 the unit discharge through the vertical line ``x = 0`` over the apex,
