@@ -298,11 +298,11 @@ class Config(SolverConfig):
     breakup_t0: float = param(0.0, "s", "start of the averaging window of breakup.json (0: t_end / 2)", min=0.0)
     pool: str = param("none", "", "where the nappe lands: none (removed at the outflow level y = 0) or "
                       "basin (a plunge pool drained over a sill)", choices=POOL_KINDS)
-    pool_depth: float = param(0.06, "m", "plunge pool: depth of its floor below the outflow level y = 0",
+    pool_depth: float = param(0.15, "m", "plunge pool: depth of its floor below the outflow level y = 0",
                               min=0.0, min_exclusive=True)
-    pool_length: float = param(0.40, "m", "plunge pool: distance from the weir's downstream face to the sill",
+    pool_length: float = param(0.60, "m", "plunge pool: distance from the weir's downstream face to the sill",
                                min=0.0, min_exclusive=True)
-    sill_height: float = param(0.06, "m", "plunge pool: height of the sill's crest above the pool floor",
+    sill_height: float = param(0.15, "m", "plunge pool: height of the sill's crest above the pool floor",
                                min=0.0, min_exclusive=True)
     sill_width: float = param(0.06, "m", "plunge pool: length of the sill's crest along the flow; water "
                               "beyond its downstream edge is removed", min=0.0, min_exclusive=True)
