@@ -690,7 +690,8 @@ def pool_geometry(cfg: Config, x_end: float) -> PoolGeometry:
     ``level`` is the sill's crest plus ``h_c``: a still pool over a broad
     crest would stand at the specific energy of critical flow, ``1.5 h_c``
     (Bélanger's minimum of ``E = h + q^2 / (2 g h^2)``), over a sharp crest
-    at ``1.26 h_c`` (Rehbock's discharge coefficient), but here the plunging
+    at ``1.38 h_c`` (Rehbock's ``C_d = 0.611 + 0.08 h / P`` with the sill's
+    ``P = 0.15 m``), but here the plunging
     nappe's wall jet reaches the sill with its momentum and the water leaves
     lower: the quick_pool preset's measured level is 1.03 h_c above the
     crest (module docstring).
