@@ -243,6 +243,8 @@ fragmentation of incompressible fluid, Nucl. Sci. Eng. 123 (1996) 421-434.
 U.S. Army Corps of Engineers, Hydraulic Design Criteria, sheets 111-2/1 to
 111-3 (WES standard spillway shapes) and 122-1 (discharge coefficients).
 U.S. Bureau of Reclamation, Design of Small Dams, 3rd ed. (1987), ch. 9.
+F. M. Henderson, Open Channel Flow, Macmillan (1966), ch. 2 and 6 (critical
+depth, specific energy, broad- and sharp-crested weirs, Rehbock's formula).
 """
 
 from __future__ import annotations
