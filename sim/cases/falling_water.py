@@ -207,7 +207,9 @@ over a broad crest would stand at 1.5 h_c; the plunging jet's wall jet
 reaches the sill with its momentum, and a pool 0.6 m long does not calm
 it); steady from 2.54 s; the breakup point is the intact sheet's tip
 (0.266, 0.260) m (13 isolations in 5 events above the pool), and the
-pool's 75 splash isolations (2 events) are counted apart.
+pool's 75 splash isolations (2 events) are counted apart (with the jet's,
+they would make 22 isolations in 9 events, enough for the events' mean,
+and move the point to (0.296, 0.285) m).
 
 Diagnostics logged with each frame (:func:`make_diagnostics`): ``q_crest``,
 the unit discharge through the vertical line ``x = 0`` over the apex,
