@@ -271,3 +271,29 @@ def test_pool_view_frames_the_basin():
         a, b = (build_scene(pd, layers=("structure",), walls={"walls": plain.walls, "ground_y": 0.0}, view=v,
                             aspect=w / h).camera for v in ("pool", "all"))
     assert a == b
+
+
+def test_mist_from_the_pool_run_has_splash_classes(pool_run, tmp_path):
+    """``python -m sim mist --from-run`` on the pool run: mist.npz names jet and pool classes, the
+    pool's from ``info_pool_level``, the splash classes in still air with their own impact speeds,
+    and the clouds of the splash births map to pool classes."""
+    from sim import cli
+    from sim.mist import read_mist
+    from sim.mist.io import cloud_class
+
+    cfg, out, summary = pool_run
+    rc = cli.main(["mist", "--out", str(tmp_path / "m"), "--from-run", str(out), "--quiet", "--set", "n_mist=40",
+                   "--set", "t_end=0.04", "--set", "n_ages=5", "--set", "dt=1e-3", "--set", "n_sources=3"])
+    assert rc == 0
+    r = read_mist(tmp_path / "m" / "mist.npz")
+    kind = r.sources["source_kind"].astype(str)
+    pool = np.flatnonzero(kind == "pool")
+    assert len(pool) >= 2 and "jet" in kind
+    assert float(r.sources["pool_level"]) == pytest.approx(fw.geometry(cfg).pool.level)
+    assert np.all(r.sources["source_U_s"][pool] == 0.0) and np.all(r.sources["source_U_i"][pool] > 0.0)
+    assert len(np.unique(r.sources["source_U_i"][pool])) == len(pool)
+    level, band = float(r.sources["pool_level"]), float(r.sources["pool_band"])
+    px = r.sources["source_x"][pool]
+    pts = np.column_stack([px, np.full(len(px), level)])
+    assert np.array_equal(cloud_class(r, pts), pool)                     # a splash place: its own class
+    assert kind[cloud_class(r, [[px[0], level + band + 5 * cfg.d]])[0]] == "jet"   # above the band: the jet
