@@ -28,8 +28,12 @@ Pool births (``kind = "pool"``)
     uniform in ``[splash_f_lo, splash_f_hi]``, ``alpha`` uniform in
     ``[splash_alpha_lo, splash_alpha_hi]`` and the azimuth uniform around the
     vertical (the crown of a splash is axisymmetric about the impact point).
-    ``U_i``, the impact speed, is the mean speed of the surface particles
-    near the pool births (as for the jet). Droplets that fall back onto the
+    The pool births are cut into ``n_sources`` classes of equal count along
+    ``x`` (a splash near the impact and one from the roller downstream of it
+    take their own speeds); a class's ``U_i``, the impact speed, is the mean
+    speed of the surface particles near its births (as for the jet), its
+    ``x`` the mean ``x`` of its births, the place by which
+    :func:`sim.mist.io.cloud_class` finds it. Droplets that fall back onto the
     pool are absorbed (NaN from the first output age after they touch it).
     Defaults ``f`` in [0.1, 0.4], ``alpha`` in [45, 85] deg: secondary
     droplets shed from the rim of a splash crown, which rises steeply from
@@ -140,10 +144,36 @@ def jet_edges(s: np.ndarray, n: int) -> np.ndarray:
     return e
 
 
+def pool_classes(x: np.ndarray, n: int) -> np.ndarray:
+    """Class (0, 1, ...) of each pool birth at ``x``: ``n`` classes along x, each birth in the
+    class whose mean x is nearest (the rule of :func:`sim.mist.io.cloud_class`).
+
+    Starts from classes of equal count (:func:`jet_edges`) and moves each birth to the
+    nearest class mean until none moves (Lloyd's iteration in one dimension, which
+    converges in a few steps); empty classes are dropped, the classes numbered along x.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    e = jet_edges(x, n)
+    k = np.clip(np.searchsorted(e[1:-1], x, side="right"), 0, len(e) - 2)
+    for _ in range(100):
+        used = np.unique(k)
+        means = np.array([x[k == c].mean() for c in used])
+        new = np.argmin(np.abs(x[:, None] - means[None, :]), axis=1)
+        if np.array_equal(new, np.searchsorted(used, k)):
+            break
+        k = new
+    return np.searchsorted(np.unique(k), k)
+
+
 def sources_from_frames(frames: list[dict], apex: tuple[float, float], *, n_sources: int = 4,
-                        t_window=None, pool_level: float = math.nan, pool_band_d: float = 3.0,
-                        fallback: Source | None = None) -> SourceMap:
+                        t_window=None, pool_level: float = math.nan, pool_band_d: float = breakup.POOL_BAND_D,
+                        fallback: Source | None = None, edges: tuple[float, float] | None = None,
+                        edge_d: float = 3.0) -> SourceMap:
     """The source classes of a sequence of snapshots (module docstring).
+
+    ``edges`` is ``(y_outflow, x_outflow)`` of the domain: births within ``edge_d`` d of
+    them are left out, as for the breakup point (:mod:`sim.breakup`: water that loses its
+    neighbours to the removal there reads as newly isolated; a pool's sill edge is one).
 
     ``fallback`` is the single jet source used when no birth lies downstream of the apex,
     and gives its ``U_s`` and ``theta`` to a class with no surface particle near its births.
@@ -154,13 +184,16 @@ def sources_from_frames(frames: list[dict], apex: tuple[float, float], *, n_sour
         t_window = (0.5 * times[-1], float(times[-1]))
     win = [f for f in frames if t_window[0] <= f["t"] <= t_window[1]] or frames
     births = breakup.births_from_frames(frames)
+    if edges is not None and len(births):
+        births = births[(births[:, 2] > edges[0] + edge_d * d) & (births[:, 1] < edges[1] - edge_d * d)]
     band = pool_band_d * d if math.isfinite(pool_level) else math.nan
     down = births[:, 1] > apex[0] if len(births) else np.zeros(0, bool)
     pool = down & (births[:, 2] <= pool_level + band) if math.isfinite(pool_level) else np.zeros_like(down)
     jet = down & ~pool
     line = np.zeros((0, 2))
     if jet.any():
-        line = breakup.centreline(win, apex, float(births[jet, 1].max()) + 2 * d) if len(win) else None
+        y_min = pool_level + band if math.isfinite(pool_level) else -math.inf
+        line = breakup.centreline(win, apex, float(births[jet, 1].max()) + 2 * d, y_min=y_min) if len(win) else None
         if line is None:
             line = np.zeros((0, 2))
     out: list[Source] = []
@@ -188,21 +221,26 @@ def sources_from_frames(frames: list[dict], apex: tuple[float, float], *, n_sour
         raise UserError("No isolated particle was born downstream of the crest in this run; "
                         "run the case longer or give U_s, theta and x_fws with --set.")
     if pool.any():
-        U, _, _, _ = _pooled(_birth_velocities(frames, births[pool]))
         b = births[pool]
-        out.append(Source(kind=POOL, name="pool0", U_s=0.0, theta=0.0, x_fws=0.0,
-                          x=float(b[:, 1].mean()), y=float(b[:, 2].mean()), n_births=int(pool.sum()),
-                          U_i=U if math.isfinite(U) else 0.0))
+        k = pool_classes(b[:, 1], n_sources)
+        vels = _birth_velocities(frames, b)
+        for c in range(int(k.max()) + 1):
+            sel = np.flatnonzero(k == c)
+            U, _, _, _ = _pooled([vels[i] for i in sel])
+            out.append(Source(kind=POOL, name=f"pool{c}", U_s=0.0, theta=0.0, x_fws=0.0,
+                              x=float(b[sel, 1].mean()), y=float(b[sel, 2].mean()), n_births=len(sel),
+                              U_i=U if math.isfinite(U) else 0.0))
     return SourceMap(sources=tuple(out), jet_line=np.asarray(line, dtype=np.float64).reshape(-1, 2),
                      pool_level=float(pool_level), pool_band=float(band), apex_x=float(apex[0]))
 
 
-def sources_from_run(run_dir: str | Path, *, n_sources: int = 4, pool_band_d: float = 3.0,
+def sources_from_run(run_dir: str | Path, *, n_sources: int = 4, pool_band_d: float = breakup.POOL_BAND_D,
                      fallback: Source | None = None) -> SourceMap | None:
     """The source classes of a run folder, or None when it holds fewer than two frames.
 
-    The apex and the pool level come from ``run.toml`` (``info_apex_x``,
-    ``info_apex_y``, ``info_pool_level``), the averaging window of the
+    The apex, the pool level and the outflow edges come from ``run.toml``
+    (``info_apex_x``, ``info_apex_y``, ``info_pool_level``, ``info_y_outflow``,
+    ``info_x_outflow``), the averaging window of the
     centreline from ``breakup.json`` (``t_window``) when it has one.
     """
     run_dir = Path(run_dir)
@@ -213,8 +251,10 @@ def sources_from_run(run_dir: str | Path, *, n_sources: int = 4, pool_band_d: fl
     frames = breakup._frames(run_dir)
     apex = breakup._apex(run_dir, frames)
     info = breakup._run_info(run_dir)
-    level = info.get("info_pool_level", math.nan)
-    level = float(level) if isinstance(level, (int, float)) and not isinstance(level, bool) else math.nan
+    level = breakup.pool_level_of(info)
+    edges = None
+    if "info_y_outflow" in info and "info_x_outflow" in info:
+        edges = (float(info["info_y_outflow"]), float(info["info_x_outflow"]))
     win = None
     bj = run_dir / "breakup.json"
     if bj.is_file():
@@ -225,7 +265,7 @@ def sources_from_run(run_dir: str | Path, *, n_sources: int = 4, pool_band_d: fl
         except (OSError, json.JSONDecodeError, AttributeError):
             win = None
     return sources_from_frames(frames, apex, n_sources=n_sources, t_window=win, pool_level=level,
-                               pool_band_d=pool_band_d, fallback=fallback)
+                               pool_band_d=pool_band_d, fallback=fallback, edges=edges)
 
 
 def splash_velocities(n: int, U_i: float, seed: int, stream: int, f_lo: float, f_hi: float,
