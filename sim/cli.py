@@ -4,6 +4,10 @@ Commands
 --------
 ``run CASE --out DIR [--config FILE.toml] [--set NAME=VALUE ...] [--resume]``
     run a case and write a run folder (format in :mod:`sim.io`).
+``run scene --geometry FILE.toml --out DIR``
+    run a case described by a geometry file (:mod:`sim.cases.scene`).
+``preview --geometry FILE.toml --out SETUP.png``
+    draw a geometry file's walls, water, sources and sinks without running it.
 ``params CASE``
     list every parameter of a case with its default and unit.
 ``mist --out DIR [--config FILE.toml] [--set NAME=VALUE ...] [--from-run DIR]``
@@ -35,9 +39,17 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--config", help="TOML file of parameters")
     r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override one parameter (repeatable)")
+    r.add_argument("--geometry", metavar="FILE.toml",
+                   help="the geometry file of the 'scene' case (the same as --set geometry=FILE)")
     r.add_argument("--resume", action="store_true",
                    help="continue the run in --out from its last checkpoint")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    v = sub.add_parser("preview", help="draw a geometry file's set-up to a PNG, without running it")
+    v.add_argument("--geometry", required=True, metavar="FILE.toml", help="the geometry file")
+    v.add_argument("--out", required=True, help="the image (PNG)")
+    v.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="override one parameter (repeatable)")
 
     p = sub.add_parser("params", help="list the parameters of a case (or of 'mist')")
     p.add_argument("case", help=f"the case ({names}) or mist")
@@ -95,7 +107,18 @@ def _sweep(args) -> int:
 def _dispatch(args) -> int:
     if args.command == "run":
         from .simulation import run_case_cli
+        if args.geometry is not None:
+            if args.case != "scene":
+                raise UserError(f"--geometry is for the 'scene' case, not '{args.case}'; run "
+                                f"`python -m sim run scene --geometry FILE.toml --out DIR`.")
+            args.set = [f"geometry={args.geometry}"] + list(args.set)
         return run_case_cli(args)
+    if args.command == "preview":
+        from .cases.scene import preview
+        r = preview(args.geometry, args.out, args.set)
+        print(f"wrote {r['out']}: {r['particles']} particles ({r['fluid']} water), "
+              f"expected dt {r['dt']:.3g} s")
+        return 0
     if args.command == "params":
         from .cases import params_text
         print(params_text(args.case, toml=args.toml), end="" if args.toml else "\n")

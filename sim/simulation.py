@@ -93,6 +93,8 @@ def resolve_case_config(mod, config_file=None, sets=None, base: dict | None = No
         if preset not in presets:
             raise UserError(f"Unknown preset '{preset}'; choose one of {', '.join(presets)}.")
         raw = {**presets[preset], **raw}
+    if hasattr(mod, "file_defaults"):      # a case's own file (the scene's geometry) under the explicit values
+        raw = {**mod.file_defaults(raw), **raw}
     return build_config(mod.Config, raw, context=f"case '{name}'", listing=f"python -m sim params {name}")
 
 
@@ -118,10 +120,12 @@ def _first_bad_field(state: ParticleState) -> str | None:
     return None
 
 
-def _remove_outside(state: ParticleState, domain) -> ParticleState:
+def _remove_outside(state: ParticleState, domain, sink=None) -> ParticleState:
     xmin, xmax, ymin, ymax = domain
     x, y = state.pos[:, 0], state.pos[:, 1]
     out = (state.kind == FLUID) & ((x < xmin) | (x > xmax) | (y < ymin) | (y > ymax))
+    if sink is not None:
+        out |= sink(state)
     k = int(np.count_nonzero(out))
     if k == 0:
         return state
@@ -274,7 +278,9 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
                 raise DivergenceError(state.step, state.t,
                                       f"the particle {bad} field holds NaN or infinite values "
                                       f"(last good state kept in {out / LAST_GOOD})")
-            state = _remove_outside(state, setup.domain)
+            state = _remove_outside(state, setup.domain, setup.sink)
+            if setup.step_hook is not None:
+                state = setup.step_hook(state, before.t)
             steps_here += 1
             steps_since += 1
             ppe_iters = int(info.get("ppe_iters", 0))

@@ -15,6 +15,7 @@ CASES = {
     "hydrostatic": "sim.cases.hydrostatic",
     "dam_break": "sim.cases.dam_break",
     "falling_water": "sim.cases.falling_water",
+    "scene": "sim.cases.scene",
 }
 
 

@@ -38,6 +38,11 @@ class CaseSetup:
         over earlier outputs (the falling-water steady state).
     walls : the solid walls as :class:`sim.io.Wall` polylines, written once
         into the run folder as ``walls.json`` (format in :mod:`sim.io`).
+    sink : optional ``f(state) -> mask`` of fluid particles to remove and count
+        besides those outside ``domain`` (outflow lines and regions).
+    step_hook : optional ``f(state, t_before) -> state`` called after each step
+        and the removal (an inflow supplying particles); a pure function of the
+        state and the times, so a resumed run continues the same way.
     """
 
     state: ParticleState
@@ -46,6 +51,8 @@ class CaseSetup:
     info: dict = field(default_factory=dict)
     history: Callable[[list], None] | None = None
     walls: list = field(default_factory=list)
+    sink: Callable | None = None
+    step_hook: Callable | None = None
 
 
 #: particles the lattices of the case being built may still make (None: no limit);
