@@ -34,7 +34,7 @@ draws it without running anything. The file, in metres with ``y`` up::
     [[source]]
     name = "inlet"
     kind = "inflow"                  # water enters through a segment
-    segment = [[x0, y0], [x1, y1]]   # it enters on the left of the way x0 -> x1
+    segment = [[x0, y0], [x1, y1]]   # it enters on the right of the way x0 -> x1
     velocity = 1.0                   # m/s, normal to the segment
     depth = 0.05                     # m, measured from the segment's first point
 
@@ -581,7 +581,7 @@ class Inflow:
 
     a: np.ndarray
     tangent: np.ndarray
-    normal: np.ndarray       # into the domain (left of a -> b)
+    normal: np.ndarray       # into the domain (right of a -> b)
     U: float
     n_rows: int
     d: float
@@ -606,7 +606,7 @@ def make_inflows(sc: Scene, d: float, first_id: int) -> list[Inflow]:
             continue
         a, b = s.segment
         t = (b - a) / np.hypot(*(b - a))
-        n = np.array([-t[1], t[0]])
+        n = np.array([t[1], -t[0]])                 # right of a -> b, as a wall's solid side
         inf = Inflow(a=a, tangent=t, normal=n, U=s.velocity, n_rows=max(1, int(round(s.depth / d))), d=d,
                      first_id=first_id + offset, offset=offset)
         out.append(inf)

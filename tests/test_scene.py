@@ -1,0 +1,216 @@
+"""Cases from a geometry file (sim.cases.scene): the falling-water equivalence, every check
+of the file in one sentence, an inflow's mass balance, sinks, the preview and the walls."""
+
+from __future__ import annotations
+
+import glob
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import sim
+from sim.cases import get_case
+from sim.cases import scene as sc_mod
+from sim.errors import UserError
+from sim.simulation import resolve_case_config
+
+SCENES = Path(sc_mod.__file__).resolve().parents[1] / "scenes"
+
+CHANNEL = """
+[domain]
+box = [-0.1, 0.7, 0.0, 0.4]
+
+[solver]
+d = 0.01
+t_end = 0.2
+output_dt = 0.05
+
+[[wall]]
+name = "floor"
+face = [[-0.05, 0.1], [0.65, 0.1]]
+
+[[source]]
+name = "inlet"
+kind = "inflow"
+segment = [[0.0, 0.1], [0.0, 0.2]]
+velocity = 0.5
+depth = 0.03
+
+[[sink]]
+name = "outflow"
+kind = "line"
+points = [[0.5, 0.05], [0.5, 0.3]]
+"""
+
+
+def _cfg(path, *sets):
+    return resolve_case_config(get_case("scene"), None, [f"geometry={path}", *sets])
+
+
+def _write(tmp_path, text, name="g.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_the_shipped_falling_water_file_is_the_case_and_gives_its_particles_bit_for_bit(tmp_path):
+    shipped = SCENES / "falling_water_quick.toml"
+    assert shipped.read_text() == sc_mod.falling_water_geometry("quick")    # the file follows the case
+    fw = get_case("falling_water")
+    a = fw.build(resolve_case_config(fw, None, ["preset=quick"]))
+    b = sc_mod.build(_cfg(shipped))
+    for k in ("pos", "vel", "kind", "id"):
+        assert np.array_equal(getattr(a.state, k), getattr(b.state, k)), k
+    assert a.domain == b.domain and a.state.N == 3846
+    cfg_a = resolve_case_config(fw, None, ["preset=quick"])
+    cfg_b = _cfg(shipped)
+    assert cfg_a.turbulence_forcing() == cfg_b.turbulence_forcing() and cfg_b.Tu == 0.015
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sim.run("falling_water", tmp_path / "a", t_end=0.01, output_dt=0.005, progress=False)
+        sim.run("scene", tmp_path / "b", geometry=str(shipped), t_end=0.01, output_dt=0.005, progress=False)
+    za = np.load(sorted(glob.glob(str(tmp_path / "a" / "frame_*.npz")))[-1])
+    zb = np.load(sorted(glob.glob(str(tmp_path / "b" / "frame_*.npz")))[-1])
+    assert int(za["step"]) == int(zb["step"]) >= 20
+    for k in ("pos", "vel", "p", "n", "kind", "label", "id"):
+        assert np.array_equal(za[k], zb[k]), k
+
+
+def test_an_inflow_supplies_whole_columns_and_mass_is_exact_in_every_row(tmp_path):
+    g = _write(tmp_path, CHANNEL)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = sim.run("scene", tmp_path / "run", geometry=str(g), t_end=0.8, output_dt=0.05, progress=False)
+    rows = [json.loads(line) for line in (tmp_path / "run" / "log.jsonl").read_text().splitlines()]
+    assert [r["n_fluid"] + r["removed"] for r in rows] == [r["supplied"] for r in rows]
+    # column k enters at (k + 1/2) d / U: 3 rows a column, U = 0.5 m/s, d = 1 cm
+    assert rows[-1]["supplied"] == 3 * int(np.floor(0.8 * 0.5 / 0.01 + 0.5)) == 120
+    assert rows[-1]["removed"] > 0                                # the water reached the sink at x = 0.5
+    z = np.load(sorted(glob.glob(str(tmp_path / "run" / "frame_*.npz")))[-1])
+    fl = z["kind"] == 0
+    assert (z["pos"][fl, 0] <= 0.5 + 0.02).all() and len(np.unique(z["id"])) == len(z["id"])
+    assert s.removed == rows[-1]["removed"]
+
+
+def test_a_resumed_inflow_run_supplies_the_same_particles(tmp_path):
+    g = _write(tmp_path, CHANNEL)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sim.run("scene", tmp_path / "full", geometry=str(g), t_end=0.3, output_dt=0.05, progress=False)
+        from sim.simulation import run as run_case
+        run_case("scene", _cfg(g, "t_end=0.3", "output_dt=0.05"), out=tmp_path / "part", progress=False,
+                 max_steps=250)
+        assert len(list((tmp_path / "part").glob("frame_*.npz"))) < 7
+        sim.run("scene", tmp_path / "part", geometry=str(g), t_end=0.3, output_dt=0.05, progress=False,
+                resume=True)
+    a = np.load(tmp_path / "full" / "frame_00006.npz")
+    b = np.load(tmp_path / "part" / "frame_00006.npz")
+    for k in ("pos", "vel", "id"):
+        assert np.array_equal(a[k], b[k]), k
+
+
+@pytest.mark.parametrize("edit, message", [
+    (("face = [[-0.05, 0.1], [0.65, 0.1]]", "face = [[-0.05, 0.1], [-0.04, 0.1]]"),
+     "Wall 'floor' is 0.01 m long, shorter than 2 d"),
+    (("face = [[-0.05, 0.1], [0.65, 0.1]]", "face = [[-0.05, 0.1], [0.6, 0.1], [0.6, 0.3], [0.3, 0.0]]"),
+     "The face of wall 'floor' crosses itself"),
+    (("face = [[-0.05, 0.1], [0.65, 0.1]]", "face = [[-0.05, 0.1], [0.6, 0.1], [0.6, 0.105], [0.0, 0.105]]"),
+     "Wall 'floor' folds back to within one particle diameter"),
+    (("[[source]]", '[[fluid]]\nname = "block"\npolygon = [[0.1, 0.05], [0.3, 0.05], [0.3, 0.2], [0.1, 0.2]]'
+                    '\n\n[[source]]'),
+     "Fluid region 'block' overlaps wall 'floor'"),
+    (("[[source]]", '[[fluid]]\nname = "high"\npolygon = [[0.1, 0.2], [0.3, 0.2], [0.3, 0.5], [0.1, 0.5]]'
+                    '\n\n[[source]]'),
+     "Fluid region 'high' reaches outside the domain box"),
+    (("box = [-0.1, 0.7, 0.0, 0.4]", "box = [-0.1, 0.7, 0.5, 0.9]"),
+     "Wall 'floor' lies wholly outside the domain box"),
+    (("depth = 0.03", "depth = 0.005"), "Inflow 'inlet' is 0.005 m deep, less than one particle"),
+    (("depth = 0.03", "depth = 0.3"), "Inflow 'inlet' cannot supply a depth of 0.3 m through a segment 0.1 m long"),
+    (("velocity = 0.5", "velocity = -1.0"), "The velocity of inflow 'inlet' must be > 0 m/s"),
+    (("segment = [[0.0, 0.1], [0.0, 0.2]]", "segment = [[0.0, 0.35], [0.0, 0.45]]"),
+     "Inflow 'inlet' lies outside the domain box"),
+    (('[[sink]]\nname = "outflow"\nkind = "line"\npoints = [[0.5, 0.05], [0.5, 0.3]]', ""),
+     "supplies water (inlet) but has no [[sink]] for it to leave by"),
+    (('kind = "line"', 'kind = "hole"'), "'kind' of sink 'outflow' must be one of line, region"),
+    (("[[wall]]", "[[wal]]"), "has an unknown entry 'wal'"),
+    (('name = "floor"', 'name = "inlet"'), "The name 'inlet' is given to two elements"),
+    (('name = "floor"', 'name = "floor"\nlayout = "lattice"\nface = [[0, 0]]'), "is not valid TOML"),
+    (("box = [-0.1, 0.7, 0.0, 0.4]", "box = [0.7, -0.1, 0.0, 0.4]"), "must be [xmin, xmax, ymin, ymax]"),
+])
+def test_each_problem_of_a_geometry_file_is_one_sentence_naming_the_element(tmp_path, edit, message):
+    old, new = edit
+    assert old in CHANNEL
+    g = _write(tmp_path, CHANNEL.replace(old, new, 1))
+    with pytest.raises(UserError) as e:
+        sc_mod.build(_cfg(g))
+    text = str(e.value)
+    assert message in text and text.count(". ") == 0 and "\n" not in text
+
+
+def test_piston_checks(tmp_path):
+    base = (SCENES / "stepped_spillway.toml").read_text()
+    g = _write(tmp_path, base.replace("discharge = 0.04", "discharge = 0.4"))
+    with pytest.raises(UserError, match="Source 'supply' cannot supply 0.4 m\\^2/s until t_end = 3 s"):
+        sc_mod.build(_cfg(g))
+    g = _write(tmp_path, base.replace('wall = "floor"', 'wall = "spillway"'))
+    with pytest.raises(UserError, match="needs wall 'spillway' to be one horizontal segment"):
+        sc_mod.build(_cfg(g))
+    g = _write(tmp_path, base.replace('wall = "floor"', 'wall = "roof"'))
+    with pytest.raises(UserError, match="moves wall 'roof', which the file does not define"):
+        sc_mod.build(_cfg(g))
+    with pytest.raises(UserError, match="needs a geometry file: give it with --geometry"):
+        sc_mod.build(resolve_case_config(get_case("scene"), None, []))
+
+
+def test_the_command_line_refuses_a_bad_file_in_one_sentence_and_writes_nothing(tmp_path, capsys):
+    from sim.cli import main
+
+    g = _write(tmp_path, CHANNEL.replace("depth = 0.03", "depth = 0.005"))
+    rc = main(["run", "scene", "--geometry", str(g), "--out", str(tmp_path / "run"), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "Inflow 'inlet' is 0.005 m deep" in err and "\n" not in err
+    assert not (tmp_path / "run").exists()
+    rc = main(["run", "dam_break", "--geometry", str(g), "--out", str(tmp_path / "run"), "--quiet"])
+    assert rc == 2 and "--geometry is for the 'scene' case" in capsys.readouterr().err
+    rc = main(["preview", "--geometry", str(g), "--out", str(tmp_path / "p.png")])
+    assert rc == 2 and not (tmp_path / "p.png").exists()
+
+
+def test_sinks_remove_beyond_a_line_and_inside_a_region():
+    from sim.state import ParticleState
+
+    sc = sc_mod.Scene(path="x", box=(0, 1, 0, 1), solver={},
+                      sinks=[("l", "line", np.array([[0.5, 0.0], [0.5, 1.0]])),
+                             ("r", "region", np.array([[0.0, 0.0], [0.2, 0.0], [0.2, 0.2], [0.0, 0.2]]))])
+    pos = np.array([[0.6, 0.5], [0.4, 0.5], [0.1, 0.1], [0.6, 1.5], [0.7, 0.5]])
+    st = ParticleState(pos=pos, vel=np.zeros_like(pos), kind=np.array([0, 0, 0, 0, 1]), d=0.01)
+    assert sc_mod.make_sink(sc)(st).tolist() == [True, False, True, False, False]
+
+
+def test_preview_draws_the_set_up_and_the_walls_reach_the_structure_layer(tmp_path):
+    from PIL import Image
+
+    from sim import io
+
+    r = sc_mod.preview(SCENES / "stepped_spillway.toml", tmp_path / "set-up.png")
+    assert r["particles"] == 3499 and r["fluid"] == 2400 and 1e-4 < r["dt"] <= 5e-4
+    im = np.asarray(Image.open(tmp_path / "set-up.png").convert("RGB")).astype(int)
+    blue = (im[..., 2] > 150) & (im[..., 0] < 80)                  # the water's dots
+    assert blue.mean() > 0.005
+    with pytest.raises(UserError, match="The preview is a PNG"):
+        sc_mod.preview(SCENES / "stepped_spillway.toml", tmp_path / "set-up.jpg")
+    setup = sc_mod.build(_cfg(SCENES / "overfall_pool.toml"))
+    io.write_walls(tmp_path / "walls.json", setup.walls, outflow_y=setup.domain[2])
+    walls = io.read_walls(tmp_path / "walls.json")["walls"]
+    assert [w.name for w in walls] == ["tank wall", "floor", "ledge and basin"]
+    assert walls[1].velocity == (0.0, pytest.approx(0.1))          # the piston rises at q / width
+    from sim.cases.falling_water import _inside_polygon
+    st = setup.state
+    solid = st.kind != 0
+    inside = np.zeros(st.N, bool)
+    for w in walls:
+        inside |= _inside_polygon(st.pos, np.asarray(w.polygon))
+    assert inside[solid].mean() > 0.97 and not inside[~solid].any()
