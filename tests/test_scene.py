@@ -153,7 +153,7 @@ def test_each_problem_of_a_geometry_file_is_one_sentence_naming_the_element(tmp_
 def test_piston_checks(tmp_path):
     base = (SCENES / "stepped_spillway.toml").read_text()
     g = _write(tmp_path, base.replace("discharge = 0.04", "discharge = 0.4"))
-    with pytest.raises(UserError, match="Source 'supply' cannot supply 0.4 m\\^2/s until t_end = 3 s"):
+    with pytest.raises(UserError, match="Source 'supply' cannot supply 0.4 m\\^2/s until t_end = 4 s"):
         sc_mod.build(_cfg(g))
     g = _write(tmp_path, base.replace('wall = "floor"', 'wall = "spillway"'))
     with pytest.raises(UserError, match="needs wall 'spillway' to be one horizontal segment"):
