@@ -226,3 +226,33 @@ def test_paper_ko_preset_is_the_scheme_of_the_paper_time():
     assert (cfg.collision_dist, cfg.repulsion_dist, cfg.Tu, cfg.d, cfg.dt_max) == (0.5, 0.0, 0.0, 0.005, 5e-5)
     paper = resolve_case_config(fw, None, ["preset=paper"])
     assert paper.Tu == fw.TU_DEFAULT and paper.weight == "wendland"
+
+
+def _ko_run(tmp_path, name, t_end, *sets):
+    import warnings
+
+    import numpy as np
+
+    from sim.simulation import run
+
+    cfg = resolve_case_config(fw, None, ["preset=paper_ko", "d=0.01", "tank_length=0.5", "tank_depth=0.5",
+                                         "dt_max=5e-4", f"t_end={t_end}", f"output_dt={t_end}", *sets])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = run("falling_water", cfg, out=tmp_path / name, progress=False, vtu=False)
+    z = np.load(tmp_path / name / "frame_00001.npz")
+    fluid = z["kind"] == 0
+    return s, float(np.linalg.norm(z["vel"][fluid], axis=1).max())
+
+
+def test_paper_ko_runs_with_koshizuka_and_okas_free_surface_and_blows_up_without_it(tmp_path):
+    """The scheme of the paper's time needs its own free-surface test (every particle with
+    n* < beta n0 is a Dirichlet particle): with the asymmetry test of today's classifier the
+    density-only source throws the water out within 0.02 s (speeds of tens of m/s); with
+    Koshizuka and Oka's test the start is the physical one: by 0.25 s the water over the crest
+    has fallen freely for at most 0.25 s from the crest speed sqrt(2 g h) (h ~ 1.5 H_d), so
+    it is slower than 0.25 g + 1.5 = 4 m/s (measured: 2.4 m/s), and none has left."""
+    s, vmax = _ko_run(tmp_path, "ko", 0.25)
+    assert s.removed == 0 and vmax < 4.0
+    s, vmax = _ko_run(tmp_path, "asym", 0.015, "asym=0.2", "beta_min=0.8")
+    assert vmax > 10.0

@@ -413,11 +413,12 @@ PRESETS = {
               "t_end": 3.0, "dt_max": 0.5e-4, "output_dt": 0.01},
     # the MPS of the paper's time (Koshizuka and Oka 1996): the singular weight re/r - 1, the standard
     # gradient with the minimum-pressure shift, the density-only source, walls in the PPE, Koshizuka's
-    # collision distance, no pair repulsion, no turbulence model
+    # collision distance, no pair repulsion, no turbulence model, and Koshizuka and Oka's free surface
+    # (every particle with n* < beta n0, no asymmetry test)
     "paper_ko": {"d": 0.005, "tank_length": 0.8, "tank_depth": 0.4, "fall_height": 0.6, "x_out": 0.8,
                  "t_end": 3.0, "dt_max": 0.5e-4, "output_dt": 0.01,
                  "weight": "standard", "gradient": "standard", "ppe_source": "standard", "wall_pressure": "ppe",
-                 "collision_dist": 0.5, "repulsion_dist": 0.0, "Tu": 0.0},
+                 "collision_dist": 0.5, "repulsion_dist": 0.0, "Tu": 0.0, "asym": 0.0, "beta_min": 0.97},
     # the quick and paper scenes with the nappe landing in a plunge pool (module docstring)
     "quick_pool": {"d": 0.01, "tank_length": 0.5, "tank_depth": 0.5, "fall_height": 0.6, "x_out": 0.8,
                    "t_end": 3.0, "dt_max": 5e-4, "output_dt": 0.02,
