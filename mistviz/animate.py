@@ -108,12 +108,10 @@ def _frame_list(run_dir, frames) -> list[int]:
 
 
 def frame_times(run_dir) -> np.ndarray:
-    """Simulated time (s) of every frame of a run folder."""
-    out = []
-    for f in run_frames(run_dir):
-        with np.load(f, allow_pickle=False) as z:
-            out.append(float(z["t"]) if "t" in z.files else np.nan)
-    return np.array(out)
+    """Simulated time (s) of every frame of a run folder (:func:`sim.io.frame_times`)."""
+    from sim.io import frame_times as times
+
+    return np.array(times(run_frames(run_dir), check=False), dtype=np.float64)
 
 
 def _mist_source(run_dir, scene_kw: dict):

@@ -6,7 +6,8 @@ from any of
 
 * ``.npz`` -- this toolkit's snapshot (:func:`sim.io.read_snapshot`);
 * ``.vtu`` -- this toolkit's VTU (point data ``id``, ``velocity``, ``p``,
-  ``n``, ``kind``, ``label``, ``iso_age``) or another solver's VTU of points;
+  ``n``, ``kind``, ``label``, ``iso_age``) or another solver's VTU of points
+  (:func:`sim.io.read_vtu`);
 * ``.csv`` (or ``.txt``) -- a table with a header line, comma separated (or
   separated by white space when the header has no comma).
 
@@ -43,12 +44,12 @@ from typing import Any
 import numpy as np
 
 from sim.errors import UserError
-from sim.state import BULK, FLUID, ISOLATED, NONFLUID, WALL
+from sim.io import FLAG_NAMES, kind_from_flag
+from sim.state import BULK, FLUID, ISOLATED, NONFLUID
 
 _VEL_COLS = (("vx", "vy"), ("u", "v"), ("vel_x", "vel_y"), ("velocity_x", "velocity_y"),
              ("velocity:0", "velocity:1"), ("vel:0", "vel:1"))
 _POS_COLS = (("x", "y"), ("points:0", "points:1"), ("pos_x", "pos_y"))
-_VEL_VECTORS = ("velocity", "vel", "v", "u")
 
 
 def estimate_d(pos: np.ndarray) -> float:
@@ -63,22 +64,6 @@ def estimate_d(pos: np.ndarray) -> float:
     if not d > 0:
         raise UserError("The particles sit on top of each other, so d cannot be estimated; pass d.")
     return d
-
-
-def _kind_from_flag(name: str, values: np.ndarray, path: Path) -> np.ndarray:
-    v = np.asarray(values, dtype=np.float64).reshape(-1)
-    if name in ("kind", "type"):
-        k = np.rint(v).astype(np.int64)
-        if not np.isin(k, (0, 1, 2)).all():
-            raise UserError(f"Column '{name}' of '{path}' must hold 0 (fluid), 1 (wall) or 2 (dummy); "
-                            f"use 'fluid' (1/0) or 'wall' (1/0) for other codes.")
-        return k.astype(np.int8)
-    if name in ("fluid", "is_fluid"):
-        return np.where(v != 0, FLUID, WALL).astype(np.int8)
-    return np.where(v != 0, WALL, FLUID).astype(np.int8)  # wall / is_wall
-
-
-_FLAG_NAMES = ("kind", "type", "fluid", "is_fluid", "wall", "is_wall")
 
 
 def _read_csv(path: Path) -> dict[str, Any]:
@@ -112,43 +97,13 @@ def _read_csv(path: Path) -> dict[str, Any]:
         if a in cols and b in cols:
             out["vel"] = np.column_stack([cols[a], cols[b]])
             break
-    for name in _FLAG_NAMES:
+    for name in FLAG_NAMES:
         if name in cols:
-            out["kind"] = _kind_from_flag(name, cols[name], path)
+            out["kind"] = kind_from_flag(name, cols[name], path)
             break
     for name in ("id", "label", "iso_age", "p", "n", "d", "t"):
         if name in cols:
             out[name] = cols[name] if name not in ("d", "t") else float(cols[name][0])
-    return out
-
-
-def _read_vtu(path: Path) -> dict[str, Any]:
-    import meshio
-
-    try:
-        mesh = meshio.read(str(path))
-    except (Exception, SystemExit) as exc:  # noqa: BLE001 - meshio exits on some broken files
-        raise UserError(f"'{path}' is not a readable VTU file ({exc or type(exc).__name__}); "
-                        f"check the file.") from None
-    pts = np.asarray(mesh.points, dtype=np.float64)
-    if pts.ndim != 2 or len(pts) == 0:
-        raise UserError(f"'{path}' holds no points; check the file.")
-    pdata = {k.lower(): np.asarray(v) for k, v in mesh.point_data.items()}
-    out: dict[str, Any] = {"pos": pts[:, :2].copy()}
-    for name in _VEL_VECTORS:
-        if name in pdata and pdata[name].ndim == 2 and pdata[name].shape[1] >= 2:
-            out["vel"] = pdata[name][:, :2].astype(np.float64)
-            break
-    for name in _FLAG_NAMES:
-        if name in pdata:
-            out["kind"] = _kind_from_flag(name, pdata[name], path)
-            break
-    for name in ("id", "label", "iso_age", "p", "n"):
-        if name in pdata and pdata[name].ndim == 1:
-            out[name] = pdata[name]
-    tv = mesh.field_data.get("TimeValue") if mesh.field_data else None
-    if tv is not None and np.size(tv):
-        out["t"] = float(np.asarray(tv).reshape(-1)[0])
     return out
 
 
@@ -239,7 +194,9 @@ def load_particles(path: str | Path, *, d: float | None = None) -> dict[str, Any
 
         data = read_snapshot(path)
     elif ext == ".vtu":
-        data = _read_vtu(path)
+        from sim.io import read_vtu
+
+        data = read_vtu(path)
     elif ext in (".csv", ".txt"):
         data = _read_csv(path)
     else:

@@ -73,7 +73,6 @@ method for visual expression of falling water (2003), sec. 2(2).
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -81,11 +80,12 @@ import numpy as np
 
 from . import io
 from .errors import OneLineParser, UserError, run_command
+from .polyline import arc_to_nearest as _arc_to_nearest
 from .state import BULK, FLUID, ISOLATED, SURFACE, WALL
 
 #: pair distance of an isolation event, in d (the search circle r = 2.1 d of the paper)
 EVENT_RADIUS = 2.1
-KEYS = ("x", "y", "U_s", "theta", "x_fws", "t_window", "n_events", "n_births", "method")
+KEYS = io.BREAKUP_KEYS
 #: two isolations at most this far apart in time (s) "appear together"
 PAIR_DT = 0.05
 #: isolations that end (the particle rejoins the water) sooner than this (s) are left out
@@ -205,11 +205,8 @@ def breakup_events(run_dir: str | Path, radius_d: float = EVENT_RADIUS, **kw) ->
 
 
 def _run_info(run_dir: Path) -> dict:
-    toml = Path(run_dir) / "run.toml"
-    if not toml.is_file():
-        return {}
-    from .config import load_toml
-    return load_toml(toml)
+    """The run's ``run.toml`` (:func:`sim.io.read_run_toml`), or {} when it has none."""
+    return io.read_run_toml(run_dir, missing_ok=True)
 
 
 def _apex(run_dir: Path, frames: list[dict]) -> tuple[float, float]:
@@ -272,17 +269,6 @@ def intact_tip(frame: dict, x_apex: float) -> np.ndarray | None:
     if not jet.any():
         return None
     return P[jet][np.argmin(P[jet, 1])]
-
-
-def _arc_to_nearest(poly: np.ndarray, p: np.ndarray) -> float:
-    """Arc length along ``poly`` (K, 2) from its start to its point nearest ``p``."""
-    a, b = poly[:-1], poly[1:]
-    ab = b - a
-    L = np.hypot(ab[:, 0], ab[:, 1])
-    t = np.clip(((p - a) * ab).sum(1) / np.maximum(L * L, 1e-300), 0.0, 1.0)
-    dist = np.hypot(*(a + t[:, None] * ab - p).T)
-    i = int(np.argmin(dist))
-    return float(L[:i].sum() + t[i] * L[i])
 
 
 def surface_velocities(frames: list[dict], point, radius_d: float = 5.0) -> np.ndarray:
@@ -434,10 +420,7 @@ def compute_breakup(run_dir: str | Path, t_window=None, *, apex=None, radius_d: 
 
 def write_breakup(run_dir: str | Path, t_window=None, **kw) -> Path:
     """Compute the breakup point and write ``run_dir/breakup.json`` atomically; returns its path."""
-    result = compute_breakup(run_dir, t_window, **kw)
-    path = Path(run_dir) / "breakup.json"
-    io.write_text_atomic(path, json.dumps({k: result[k] for k in KEYS}, indent=2) + "\n")
-    return path
+    return io.write_breakup_json(run_dir, compute_breakup(run_dir, t_window, **kw))
 
 
 def how_placed(r: dict) -> str:
@@ -480,7 +463,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def report(path) -> None:
     """Print the one-line summary of a ``breakup.json``."""
-    r = json.loads(Path(path).read_text())
+    r = io.read_breakup_json(path)
     print(f"breakup point ({r['x']:.4f}, {r['y']:.4f}) m from {how_placed(r)} in "
           f"[{r['t_window'][0]:.3g}, {r['t_window'][1]:.3g}] s: U_s = {r['U_s']:.3f} m/s, "
           f"theta = {r['theta']:.1f} deg, x_fws = {r['x_fws']:.4f} m -> {path}")

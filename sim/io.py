@@ -1,14 +1,37 @@
-"""Snapshot writer AND reader: the contract between `sim` and `mistviz`.
+"""Run-folder writer AND reader: the contract between `sim` and `mistviz`.
 
-Run folder layout
------------------
+Every file of a run folder is written and read here (the mist clouds'
+``mist.npz`` by :mod:`sim.mist.io`, its own format), so that a picture needs
+nothing of the solver: :mod:`mistviz` reads run folders only through this
+module.
+
+Run folder layout (file, what it holds, writer / reader)
+---------------------------------------------------------
 ``frame_NNNNN.npz``  one snapshot per output time, numbered from 0 in time order
-``frame_NNNNN.vtu``  the same particles as a VTK unstructured grid of vertices
-``series.pvd``       the VTU files with their times (ParaView, ``pyvista.read``)
-``run.toml``         the resolved parameters of the run
+                     (format below); :func:`write_snapshot` / :func:`read_snapshot`,
+                     :func:`list_frames`, :func:`frame_times`
+``frame_NNNNN.vtu``  the same particles as a VTK unstructured grid of vertices;
+                     :func:`write_vtu` / :func:`read_vtu` (which also reads other
+                     solvers' VTU files of points)
+``series.pvd``       the VTU files with their times (ParaView, ``pyvista.read``);
+                     :func:`write_pvd`
+``run.toml``         the resolved parameters of the run, flat ``NAME = VALUE``
+                     lines (``info_*`` keys: what the case and the toolkit add);
+                     :class:`RunWriter` / :func:`read_run_toml`
 ``log.jsonl``        one JSON line per output: t, step, dt, wall_s, n_particles,
-                     n_fluid, removed, ppe_iters (plus case diagnostics)
-``walls.json``       the case's solid walls as polylines (format below)
+                     n_fluid, removed, ppe_iters (plus case diagnostics);
+                     :class:`RunWriter` / :func:`read_log`
+``walls.json``       the case's solid walls as polylines (format below);
+                     :func:`write_walls` / :func:`read_walls`
+``breakup.json``     the breakup point of a falling jet (:mod:`sim.breakup`), an
+                     object of :data:`BREAKUP_KEYS`: ``x``, ``y`` (m), ``U_s``
+                     (m/s), ``theta`` (deg below the horizontal), ``x_fws`` (m),
+                     ``t_window`` ([t0, t1] s), ``n_events``, ``n_births``,
+                     ``method``; :func:`write_breakup_json` / :func:`read_breakup_json`
+``checkpoint.npz``   the state to resume from; :func:`write_checkpoint` /
+                     :func:`read_checkpoint`
+``mist.npz``         the SPS mist clouds; :func:`sim.mist.io.write_mist` /
+                     :func:`sim.mist.io.read_mist`
 
 Snapshot format (``format_version = 1``), keys of the ``.npz``
 ----------------------------------------------------------------
@@ -316,6 +339,71 @@ def write_pvd(path: str | Path, entries: list[tuple[float, str]]) -> None:
     write_text_atomic(path, ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n")
 
 
+#: point-data names of a fluid/wall flag in a particle file, in the order they are looked for
+FLAG_NAMES = ("kind", "type", "fluid", "is_fluid", "wall", "is_wall")
+#: point-data vectors taken as the velocity of a VTU, in the order they are looked for
+VTU_VELOCITY = ("velocity", "vel", "v", "u")
+
+
+def kind_from_flag(name: str, values: np.ndarray, path: str | Path) -> np.ndarray:
+    """Kind codes (0 fluid, 1 wall, 2 dummy) from a flag column ``name`` of :data:`FLAG_NAMES`:
+    ``kind``/``type`` hold the codes, ``fluid``/``is_fluid`` are non-zero for fluid,
+    ``wall``/``is_wall`` non-zero for walls."""
+    from .state import FLUID, WALL
+
+    v = np.asarray(values, dtype=np.float64).reshape(-1)
+    if name in ("kind", "type"):
+        k = np.rint(v).astype(np.int64)
+        if not np.isin(k, (0, 1, 2)).all():
+            raise UserError(f"Column '{name}' of '{path}' must hold 0 (fluid), 1 (wall) or 2 (dummy); "
+                            f"use 'fluid' (1/0) or 'wall' (1/0) for other codes.")
+        return k.astype(np.int8)
+    if name in ("fluid", "is_fluid"):
+        return np.where(v != 0, FLUID, WALL).astype(np.int8)
+    return np.where(v != 0, WALL, FLUID).astype(np.int8)  # wall / is_wall
+
+
+def read_vtu(path: str | Path) -> dict[str, Any]:
+    """Read a VTU of particles: :func:`write_vtu`'s, or another solver's VTU of points.
+
+    Returns the snapshot keys the file holds: ``pos`` (the points' x, y),
+    ``vel`` (the first 2D-or-more point-data vector of :data:`VTU_VELOCITY`,
+    names in any case), ``kind`` (from a flag of :data:`FLAG_NAMES`,
+    :func:`kind_from_flag`), ``id``, ``label``, ``iso_age``, ``p``, ``n`` (point
+    data of those names) and ``t`` (field data ``TimeValue``). A VTU stores no
+    ``d``. Raises :class:`UserError` for a file that cannot be read or holds no
+    points.
+    """
+    import meshio
+
+    path = Path(path)
+    try:
+        mesh = meshio.read(str(path))
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - meshio exits on some broken files
+        raise UserError(f"'{path}' is not a readable VTU file ({exc or type(exc).__name__}); "
+                        f"check the file.") from None
+    pts = np.asarray(mesh.points, dtype=np.float64)
+    if pts.ndim != 2 or len(pts) == 0:
+        raise UserError(f"'{path}' holds no points; check the file.")
+    pdata = {k.lower(): np.asarray(v) for k, v in mesh.point_data.items()}
+    out: dict[str, Any] = {"pos": pts[:, :2].copy()}
+    for name in VTU_VELOCITY:
+        if name in pdata and pdata[name].ndim == 2 and pdata[name].shape[1] >= 2:
+            out["vel"] = pdata[name][:, :2].astype(np.float64)
+            break
+    for name in FLAG_NAMES:
+        if name in pdata:
+            out["kind"] = kind_from_flag(name, pdata[name], path)
+            break
+    for name in ("id", "label", "iso_age", "p", "n"):
+        if name in pdata and pdata[name].ndim == 1:
+            out[name] = pdata[name]
+    tv = mesh.field_data.get("TimeValue") if mesh.field_data else None
+    if tv is not None and np.size(tv):
+        out["t"] = float(np.asarray(tv).reshape(-1)[0])
+    return out
+
+
 def frame_name(index: int, ext: str = "npz") -> str:
     return f"frame_{index:05d}.{ext}"
 
@@ -337,11 +425,16 @@ def list_frames(run_dir: str | Path) -> list[Path]:
     return [p for _, p in sorted(found)]
 
 
-def frame_times(frames: list[Path]) -> list[float]:
+def frame_times(frames: list[Path], *, check: bool = True) -> list[float]:
     """The time of each frame file; every array is read, so that a damaged frame
-    (a bad checksum too) is a :class:`UserError` naming it."""
+    (a bad checksum too) is a :class:`UserError` naming it. With ``check=False``
+    only ``t`` is read (NaN for a frame without it), as a picture needs."""
     times = []
     for f in frames:
+        if not check:
+            with np.load(f, allow_pickle=False) as z:
+                times.append(float(z["t"]) if "t" in z.files else math.nan)
+            continue
         try:
             with np.load(f, allow_pickle=False) as z:
                 for k in z.files:
@@ -360,17 +453,92 @@ def run_finished(folder: str | Path) -> bool:
     """Whether the run in ``folder`` reached its end time (``run.toml``'s ``t_end``
     in ``log.jsonl``) with its checkpoint written, and, for the falling-water
     case, wrote its ``breakup.json``."""
-    import tomllib
-
     folder = Path(folder)
-    toml = folder / "run.toml"
-    if not toml.is_file() or not (folder / "checkpoint.npz").is_file():
+    if not (folder / RUN_TOML).is_file() or not (folder / "checkpoint.npz").is_file():
         return False
-    params = tomllib.loads(toml.read_text())
+    params = read_run_toml(folder)
     t_end = params["t_end"]
     log = read_log(folder)
     done = bool(log) and log[-1]["t"] >= t_end - 1e-9 * max(1.0, t_end)
-    return done and (params.get("case") != "falling_water" or (folder / "breakup.json").is_file())
+    return done and (params.get("case") != "falling_water" or (folder / BREAKUP_FILE).is_file())
+
+
+RUN_TOML = "run.toml"
+
+
+def read_run_toml(path: str | Path, *, missing_ok: bool = False) -> dict[str, Any]:
+    """The parameters of a run: ``run.toml`` (a file, or a run folder holding one), as written
+    by :class:`RunWriter` (flat ``NAME = VALUE`` lines, :func:`sim.config.to_toml`).
+
+    ``missing_ok``: {} for a missing file instead of a :class:`UserError`. A file
+    that is not UTF-8 TOML is a :class:`UserError`.
+    """
+    import tomllib
+
+    path = Path(path)
+    if path.is_dir() or path.suffix != ".toml":
+        path = path / RUN_TOML
+    if not path.is_file():
+        if missing_ok:
+            return {}
+        raise UserError(f"'{path}' does not exist; it is written when a run starts (python -m sim run).")
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise UserError(f"'{path}' is not a readable TOML file ({exc}); run the case again "
+                        f"into an empty folder.") from None
+
+
+BREAKUP_FILE = "breakup.json"
+#: the keys of ``breakup.json``, in the order they are written
+BREAKUP_KEYS = ("x", "y", "U_s", "theta", "x_fws", "t_window", "n_events", "n_births", "method")
+#: the keys a reader needs as finite numbers (the mist model's U_s, theta, x_fws; the point)
+BREAKUP_NUMBERS = ("x", "y", "U_s", "theta", "x_fws")
+
+
+def write_breakup_json(run_dir: str | Path, result: dict[str, Any]) -> Path:
+    """Write ``run_dir/breakup.json`` atomically from a :func:`sim.breakup.compute_breakup`
+    result (its :data:`BREAKUP_KEYS`); returns the path."""
+    path = Path(run_dir) / BREAKUP_FILE
+    write_text_atomic(path, json.dumps(_jsonable({k: result[k] for k in BREAKUP_KEYS}), indent=2) + "\n")
+    return path
+
+
+def read_breakup_json(path: str | Path, *, numbers: tuple[str, ...] = BREAKUP_NUMBERS) -> dict[str, Any]:
+    """Read ``breakup.json`` (a file, or a run folder holding one).
+
+    Returns the stored object; each key of ``numbers`` must be there as a
+    finite number, and ``t_window``, where present, is a list of two numbers
+    (else it is left out). Raises :class:`UserError`, naming the fix, for a
+    missing file, one that is not a JSON object, or a missing or bad number.
+    """
+    path = Path(path)
+    run_dir = path if path.is_dir() or path.suffix != ".json" else path.parent
+    if path.is_dir() or path.suffix != ".json":
+        path = path / BREAKUP_FILE
+    if not path.is_file():
+        raise UserError(f"'{path}' does not exist; run the falling_water case first "
+                        f"(python -m sim run falling_water --out {run_dir}).")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserError(f"'{path}' is not valid JSON ({exc}); run the falling_water case again.") from None
+    if not isinstance(data, dict):
+        raise UserError(f"'{path}' is not a JSON object; run the falling_water case again.")
+    missing = [k for k in numbers if k not in data]
+    if missing:
+        raise UserError(f"'{path}' lacks {', '.join(missing)}; run the falling_water case again.")
+    for k in numbers:
+        v = data[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise UserError(f"'{path}' has {k} = {v!r}, not a finite number; run the falling_water "
+                            f"case again (python -m sim.breakup {run_dir} writes the file anew).")
+        data[k] = float(v)
+    tw = data.get("t_window")
+    if tw is not None and not (isinstance(tw, list) and len(tw) == 2
+                               and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in tw)):
+        del data["t_window"]
+    return data
 
 
 def clean_temporaries(folder: str | Path) -> list[Path]:

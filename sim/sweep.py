@@ -142,11 +142,11 @@ def summary_row(case: str, folder: Path, point: dict[str, str], wall_s: float) -
                            "n_fluid0": log[0]["n_fluid"], "n_fluid": log[-1]["n_fluid"],
                            "removed": log[-1]["removed"]}
     row["mass_ok"] = row["n_fluid"] + row["removed"] == row["n_fluid0"]
-    bj = folder / "breakup.json"
+    bj = folder / io.BREAKUP_FILE
     if case == "falling_water" and bj.is_file():
         from .cases.falling_water import crest_discharge
 
-        b = json.loads(bj.read_text())
+        b = io.read_breakup_json(bj)
         row["q"] = crest_discharge(folder, tuple(b["t_window"]))["q"]
         row.update({"breakup_x": b["x"], "breakup_y": b["y"], "breakup_method": b.get("method", ""),
                     "U_s": b["U_s"], "theta": b["theta"], "x_fws": b["x_fws"]})

@@ -10,18 +10,17 @@ no numba kernel: the model is loaded on first use.
 
 from __future__ import annotations
 
-from .config import MistConfig
-from .io import MistClouds, cloud_class, jet_to_plane, read_mist, write_mist
+import importlib
 
-__all__ = ["MistConfig", "MistClouds", "cloud_class", "jet_to_plane", "read_mist", "write_mist",
-           "run_mist", "boundary_layer"]
+#: every public name, with the module it lives in; each loads on first use, so that
+#: importing :mod:`sim.mist.io` (which runs this file first) loads no configuration
+_LAZY = {"MistConfig": ".config", "MistClouds": ".io", "cloud_class": ".io", "jet_to_plane": ".io",
+         "read_mist": ".io", "write_mist": ".io", "run_mist": ".model", "boundary_layer": ".boundary_layer"}
+
+__all__ = list(_LAZY)
 
 
 def __getattr__(name):
-    if name == "run_mist":
-        from .model import run_mist
-        return run_mist
-    if name == "boundary_layer":
-        from .boundary_layer import boundary_layer
-        return boundary_layer
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
     raise AttributeError(f"module 'sim.mist' has no attribute '{name}'")

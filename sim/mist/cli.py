@@ -16,7 +16,6 @@ Writes ``DIR/mist.npz`` (format in :mod:`sim.mist.io`).
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from pathlib import Path
@@ -29,40 +28,21 @@ BREAKUP_KEYS = ("U_s", "theta", "x_fws")
 
 
 def read_breakup(run_dir: str | Path) -> dict[str, float]:
-    """``U_s``, ``theta``, ``x_fws`` from ``RUN_DIR/breakup.json``."""
-    run_dir = Path(run_dir)
-    path = run_dir / "breakup.json"
-    if not path.is_file():
-        raise UserError(f"'{path}' does not exist; run the falling_water case first "
-                        f"(python -m sim run falling_water --out {run_dir}).")
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise UserError(f"'{path}' is not valid JSON ({exc}); run the falling_water case again.") from None
-    if not isinstance(data, dict):
-        raise UserError(f"'{path}' is not a JSON object; run the falling_water case again.")
-    missing = [k for k in BREAKUP_KEYS if k not in data]
-    if missing:
-        raise UserError(f"'{path}' lacks {', '.join(missing)}; run the falling_water case again.")
-    out = {}
-    for k in BREAKUP_KEYS:
-        v = data[k]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise UserError(f"'{path}' has {k} = {v!r}, not a finite number; "
-                            f"run the falling_water case again or give --set {k}=VALUE.")
-        out[k] = float(v)
-    return out
+    """``U_s``, ``theta``, ``x_fws`` from ``RUN_DIR/breakup.json`` (:func:`sim.io.read_breakup_json`)."""
+    from .. import io as sim_io
+
+    data = sim_io.read_breakup_json(run_dir, numbers=BREAKUP_KEYS)
+    return {k: data[k] for k in BREAKUP_KEYS}
 
 
 def read_run_d(run_dir: str | Path) -> float | None:
     """The particle diameter ``d`` (m) of a run: ``run.toml``, else its first snapshot; None if neither."""
     run_dir = Path(run_dir)
-    toml = run_dir / "run.toml"
-    if toml.is_file():
-        v = load_toml(toml).get("d")
-        if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0:
-            return float(v)
     from .. import io as sim_io
+
+    v = sim_io.read_run_toml(run_dir, missing_ok=True).get("d")
+    if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0:
+        return float(v)
 
     frames = sim_io.list_frames(run_dir)
     if frames:
@@ -97,7 +77,9 @@ def sources_from_args(args, cfg: MistConfig):
     smap = sources_from_run(run, n_sources=cfg.n_sources, pool_band_d=cfg.pool_band, fallback=fallback)
     if smap is None:
         return None, 0
-    bj = json.loads((Path(run) / "breakup.json").read_text(encoding="utf-8"))   # read_breakup checked it
+    from .. import io as sim_io
+
+    bj = sim_io.read_breakup_json(run, numbers=BREAKUP_KEYS)
     src = _source_keys(smap)
     main = 0
     if all(isinstance(bj.get(k), (int, float)) for k in ("x", "y")):

@@ -244,7 +244,7 @@ def cloud_class(mist, birth_pos) -> np.ndarray:
         order = jet[np.argsort(lo, kind="stable")]
         edges = np.asarray(src["source_lo"], dtype=np.float64)[order][1:]
         line = np.asarray(src["jet_line"], dtype=np.float64).reshape(-1, 2)
-        from .sources import arc_lengths
+        from ..polyline import arc_lengths
 
         s = arc_lengths(line, p)
         out[:] = order[np.searchsorted(edges, s, side="right")]
