@@ -91,13 +91,20 @@ def main(argv: list[str] | None = None) -> int:
         from mistviz.cli import main as viz_main
 
         return viz_main([cmd, *rest])
-    if cmd in ("warmup", "demo"):
-        from sim.errors import run_command
+    from sim.errors import run_command
 
-        if cmd == "warmup":
-            return run_command(warmup, rest)
+    return run_command(_own_command, cmd, rest)
+
+
+def _own_command(cmd: str, rest: list[str]) -> int:
+    """``demo`` and ``warmup``, the commands of this package (the others have their own
+    command lines, each of which ends in :func:`sim.errors.run_command` too)."""
+    if cmd == "warmup":
+        return warmup(rest)
+    if cmd == "demo":
         from mistviz.demo import main as demo_main
 
-        return run_command(demo_main, rest)
-    print(f"error: Unknown command '{cmd}'; choose one of {', '.join(COMMANDS)}.", file=sys.stderr)
-    return 2
+        return demo_main(rest)
+    from sim.errors import UserError
+
+    raise UserError(f"Unknown command '{cmd}'; choose one of {', '.join(COMMANDS)}.")

@@ -45,17 +45,89 @@ def test_scene_render_and_plotter_agree(run_dir, tmp_path):
     assert changed > 0.01, f"{changed:.2%} of the pixels differ between frames 0 and 4"
 
 
-def test_importing_mistviz_loads_no_solver():
-    """mistviz reads runs through the file contract (sim.io), not through the solver."""
+G, U0, Y_APEX, D = 9.81, 1.0, 0.6, 0.005
+
+
+def _nappe_state(t: float, births) -> "ParticleState":
+    """A free-fall nappe from a crest at (0, 0.6) (centreline and both surfaces, spaced d)
+    over a crest block of wall particles, with an isolated particle for each birth
+    ``(x_birth, t0)`` born on the upper surface and since moved 5 cm away."""
+    from sim.state import BULK, FLUID, ISOLATED, NONFLUID, SURFACE, WALL, ParticleState
+
+    x = np.arange(0.0, 0.42, D)
+    yc = Y_APEX - 0.5 * G * (x / U0) ** 2
+    v = np.column_stack([np.full_like(x, U0), -G * x / U0])
+    wx, wy = np.meshgrid(np.arange(-0.2, 0.0, D), np.arange(Y_APEX - 0.1, Y_APEX - D, D))
+    wall = np.column_stack([wx.ravel(), wy.ravel()])
+    bpos = np.array([[xb, Y_APEX - 0.5 * G * (xb / U0) ** 2 + 1.5 * D] for xb, t0 in births if t >= t0])
+    bpos = bpos.reshape(-1, 2)
+    pos = np.vstack([np.column_stack([x, yc + k * D]) for k in (-1.5, 0.0, 1.5)] + [bpos + 0.05, wall])
+    nw, nb = len(wall), len(bpos)
+    label = np.r_[np.full(len(x), SURFACE), np.full(len(x), BULK), np.full(len(x), SURFACE),
+                  np.full(nb, ISOLATED), np.full(nw, NONFLUID)]
+    kind = np.r_[np.full(3 * len(x) + nb, FLUID), np.full(nw, WALL)]
+    vel = np.vstack([v, v, v, np.zeros((nb + nw, 2))])
+    iso_t0 = np.full(len(pos), np.nan)
+    iso_pos = np.full((len(pos), 2), np.nan)
+    iso_t0[3 * len(x):3 * len(x) + nb] = [t0 for _, t0 in births if t >= t0]
+    iso_pos[3 * len(x):3 * len(x) + nb] = bpos
+    iso_age = np.where(np.isfinite(iso_t0), t - np.nan_to_num(iso_t0), 0.0)
+    return ParticleState(pos=pos, vel=vel, kind=kind, d=D, label=label, iso_t0=iso_t0, iso_pos=iso_pos,
+                         iso_age=iso_age, t=t)
+
+
+@pytest.fixture(scope="module")
+def nappe_run(tmp_path_factory):
+    """A run folder like the falling-water case's (frames, run.toml, walls.json,
+    breakup.json and a mist.npz of two jet source classes), written here without the solver."""
+    from sim import io
+    from sim.mist import model, write_mist
+    from sim.mist.config import MistConfig
+    from sim.mist.sources import sources_from_frames
+
+    run = tmp_path_factory.mktemp("nappe") / "run"
+    births = [(0.1, 0.05), (0.3, 0.08)]
+    w = io.RunWriter(io.prepare_run_dir(run), {"case": "falling_water", "d": D, "info_apex_x": 0.0,
+                                               "info_apex_y": Y_APEX}, vtu=False)
+    for t in (0.0, 0.05, 0.1):
+        w.write(_nappe_state(t, births))
+    crest = io.Wall("crest", face=[[-0.2, Y_APEX - D / 2], [0.0, Y_APEX - D / 2]], solid="right",
+                    thickness=0.1, polygon=[[-0.2, Y_APEX - 0.1], [0.0, Y_APEX - 0.1], [0.0, Y_APEX - D / 2],
+                                            [-0.2, Y_APEX - D / 2]])
+    io.write_walls(run, [crest], outflow_y=0.0)
+    frames = [io.read_snapshot(f) for f in io.list_frames(run)]
+    io.write_breakup_json(run, {"x": 0.2, "y": 0.4, "U_s": 2.2, "theta": 63.0, "x_fws": 0.3,
+                                "t_window": [0.0, 0.1], "n_events": 1, "n_births": 2, "method": "events"})
+    smap = sources_from_frames(frames, (0.0, Y_APEX), n_sources=2, t_window=(0.0, 0.1))
+    write_mist(run / "mist.npz", model.run_mist(MistConfig(n_mist=30, t_end=0.02, n_ages=3, dt=1e-3, d=D),
+                                                sources=smap))
+    return run
+
+
+def test_importing_mistviz_and_building_a_scene_load_no_solver(nappe_run):
+    """mistviz reads runs through the file contract (sim.io, sim.mist.io), not through the
+    solver: importing it, and building a scene of a falling-water run folder with its walls,
+    breakup point and mist of two source classes, loads none of the solver, the cases, the
+    configuration, the breakup analysis or the mist model."""
+    import json
     import subprocess
     import sys
 
-    code = ("import sys, mistviz, mistviz.build, mistviz.cli, mistviz.api, mistviz.animate, "
-            "mistviz.backends.raster, mistviz.backends.povray, mistviz.geometry.structure; "
-            "print([m for m in ('sim.mps', 'sim.simulation', 'sim.cases', 'sim.config') if m in sys.modules])")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    forbidden = ["sim.mps", "sim.simulation", "sim.cases", "sim.config", "sim.breakup", "sim.mist.sources",
+                 "sim.mist.config", "sim.mist.model", "sim.kernels.neighbors"]
+    code = ("import sys, json, mistviz, mistviz.build, mistviz.cli, mistviz.api, mistviz.animate, "
+            "mistviz.backends.raster, mistviz.backends.povray, mistviz.geometry.structure\n"
+            f"bad = {forbidden!r}\n"
+            "before = [m for m in bad if m in sys.modules]\n"
+            f"sc = mistviz.scene({str(nappe_run)!r}, frame='last', view='all')\n"
+            "print(json.dumps({'before': before, 'after': [m for m in bad if m in sys.modules], "
+            "'layers': sc.layer_names(), 'polyline': 'sim.polyline' in sys.modules, 't': sc.t}))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    assert r.stdout.strip() == "[]"
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["before"] == [] and out["after"] == []
+    assert {"structure", "slab", "mist"} <= set(out["layers"]) and out["t"] == pytest.approx(0.1)
+    assert out["polyline"]          # the mist was placed by class (sim.mist.io.cloud_class)
 
 
 def test_scene_config_is_frozen_and_the_looks_are_its_presets(run_dir):
