@@ -68,6 +68,14 @@ def warmup(argv) -> int:
     return 0
 
 
+def console() -> int:
+    """The ``falling-water`` console script: :func:`main` on ``sys.argv``, and a quick exit
+    (:func:`sim.errors.process_exit_code`)."""
+    from sim.errors import process_exit_code
+
+    return process_exit_code(main())
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help"):

@@ -1,7 +1,7 @@
 """``python -m mistviz``: see :mod:`mistviz.cli`."""
 
-import sys
+from sim.errors import process_exit_code
 
 from .cli import main
 
-sys.exit(main())
+raise SystemExit(process_exit_code(main()))

@@ -1,3 +1,4 @@
 from .cli import main
+from .errors import process_exit_code
 
-raise SystemExit(main())
+raise SystemExit(process_exit_code(main()))

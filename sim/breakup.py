@@ -470,4 +470,6 @@ def report(path) -> None:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from .errors import process_exit_code
+
+    raise SystemExit(process_exit_code(main()))

@@ -85,3 +85,20 @@ def run_command(fn, *args, interrupted: str = "interrupted; the files written so
     except RuntimeError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
+
+
+def process_exit_code(rc: int) -> int:
+    """``rc``, after letting the process skip its final garbage collection.
+
+    For the ``__main__`` of each command line and the ``falling-water`` console
+    script only, once the command has returned: every file it wrote is closed
+    and renamed by then. A process that has loaded VTK, PyVista, matplotlib and
+    numba spends about half a second at exit collecting their millions of
+    objects, which the operating system frees at once anyway; with the objects
+    frozen (:func:`gc.freeze`) the exit takes a few milliseconds. ``atexit``
+    handlers still run and standard output and error are still flushed.
+    """
+    import gc
+
+    gc.freeze()
+    return int(rc or 0)
