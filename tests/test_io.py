@@ -84,3 +84,59 @@ def test_reader_rejects_bad_files(tmp_path):
     np.savez(tmp_path / "other.npz", a=np.zeros(3))
     with pytest.raises(UserError, match="not a snapshot"):
         io.read_snapshot(tmp_path / "other.npz")
+
+
+def test_every_run_folder_file_reads_back_what_was_written(tmp_path):
+    """run.toml, log.jsonl, breakup.json, the VTU and the frame times: each reader of
+    sim.io gives back what its writer wrote (exact: the numbers are stored as written)."""
+    s = _state()
+    params = {"case": "falling_water", "d": 0.01, "t_end": 0.2, "info_apex_x": 0.0, "info_apex_y": 0.6}
+    w = io.RunWriter(tmp_path, params)
+    for k in range(3):
+        s.t = 0.1 * k
+        w.write(s)
+    toml = io.read_run_toml(tmp_path)
+    assert {k: toml[k] for k in params} == params
+    assert io.read_run_toml(tmp_path / "run.toml") == toml
+    assert io.frame_times(io.list_frames(tmp_path)) == [0.0, 0.1, 0.2]
+    assert io.frame_times(io.list_frames(tmp_path), check=False) == [0.0, 0.1, 0.2]
+    vtu = io.read_vtu(tmp_path / "frame_00002.vtu")
+    np.testing.assert_array_equal(vtu["pos"], s.pos)
+    np.testing.assert_array_equal(vtu["vel"], s.vel)
+    np.testing.assert_array_equal(vtu["kind"], s.kind)
+    np.testing.assert_array_equal(vtu["id"], s.id)
+    assert vtu["t"] == 0.2
+    result = {"x": np.float64(0.31), "y": 0.12, "U_s": 2.5, "theta": 71.0, "x_fws": np.float64(0.42),
+              "t_window": [1.5, 3.0], "n_events": np.int64(4), "n_births": 8, "method": "events",
+              "extra": "not written"}
+    path = io.write_breakup_json(tmp_path, result)
+    assert path == tmp_path / io.BREAKUP_FILE
+    back = io.read_breakup_json(tmp_path)
+    assert list(back) == list(io.BREAKUP_KEYS)
+    assert back == {k: (v.item() if isinstance(v, np.generic) else v) for k, v in result.items()
+                    if k in io.BREAKUP_KEYS}
+    assert io.read_breakup_json(path) == back
+    assert io.run_finished(tmp_path) is False                  # no checkpoint
+
+
+def test_readers_of_run_toml_and_breakup_json_refuse_bad_files(tmp_path):
+    assert io.read_run_toml(tmp_path, missing_ok=True) == {}
+    with pytest.raises(UserError, match="does not exist"):
+        io.read_run_toml(tmp_path)
+    (tmp_path / "run.toml").write_text("d = = 1\n")
+    with pytest.raises(UserError, match="not a readable TOML"):
+        io.read_run_toml(tmp_path)
+    with pytest.raises(UserError, match="does not exist"):
+        io.read_breakup_json(tmp_path)
+    ok = {"x": 0.3, "y": 0.1, "U_s": 1.7, "theta": 70.0, "x_fws": 0.12}
+    for data, word in (("{", "not valid JSON"), ("[1, 2]", "not a JSON object"),
+                       ({k: v for k, v in ok.items() if k != "x_fws"}, "lacks x_fws"),
+                       ({**ok, "U_s": "fast"}, "U_s = 'fast'"), ({**ok, "theta": True}, "theta = True"),
+                       ({**ok, "y": float("nan")}, "y = nan")):
+        (tmp_path / "breakup.json").write_text(data if isinstance(data, str) else json.dumps(data))
+        with pytest.raises(UserError, match=word):
+            io.read_breakup_json(tmp_path)
+    # only the numbers asked for are needed; a bad t_window is left out
+    (tmp_path / "breakup.json").write_text(json.dumps({"U_s": 1, "theta": 60, "x_fws": 0.1, "t_window": [1]}))
+    got = io.read_breakup_json(tmp_path, numbers=("U_s", "theta", "x_fws"))
+    assert got == {"U_s": 1.0, "theta": 60.0, "x_fws": 0.1}
