@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 SIM = ("run", "params", "mist", "sweep", "sweep-plot")
 VIZ = ("render", "animate", "show", "export")
@@ -45,7 +46,6 @@ def warmup(argv) -> int:
     OneLineParser(prog="falling-water warmup", description=warmup.__doc__).parse_args(argv)
     import tempfile
     import warnings
-    from pathlib import Path
 
     from sim.warmup import compile_kernels
 
@@ -64,6 +64,7 @@ def warmup(argv) -> int:
                                                                "output_dt=0.001"])
         run("dam_break", cfg, out=Path(tmp) / "r", progress=False, vtu=False)
         scene_for_run(Path(tmp) / "r")
+        _warm_broken_water(Path(tmp) / "r")
     print(f"done in {time.perf_counter() - t0:.0f} s; later runs start at once")
     return 0
 
@@ -74,6 +75,30 @@ def console() -> int:
     from sim.errors import process_exit_code
 
     return process_exit_code(main())
+
+
+def _warm_broken_water(run_dir) -> None:
+    """Build the scene of a run's last frame with broken water added: a drop of four
+    particles and three isolated ones above it, and mist clouds, so that the kernels of
+    the fragments, the beads and the mist volume are compiled too."""
+    import numpy as np
+
+    from mistviz.build import build_scene
+    from sim.io import list_frames, read_snapshot
+    from sim.mist import MistConfig, run_mist, write_mist
+    from sim.state import FLUID
+
+    snap = read_snapshot(list_frames(run_dir)[-1])
+    d = float(snap["d"])
+    top = snap["pos"][snap["kind"] == FLUID].max(axis=0)
+    extra = np.array([[0.0, 6.0], [1.0, 6.0], [0.0, 7.0], [1.0, 7.0], [-4.0, 12.0], [3.0, 14.0], [6.0, 11.0]])
+    add = top + d * extra
+    n = len(add)
+    data = {"pos": np.vstack([snap["pos"], add]), "vel": np.vstack([snap["vel"], np.zeros((n, 2))]),
+            "kind": np.r_[snap["kind"], np.full(n, FLUID)], "d": d, "t": float(snap["t"])}
+    mist = write_mist(Path(run_dir) / "mist.npz",
+                      run_mist(MistConfig(n_mist=20, t_end=0.002, n_ages=2, d=d), progress=False))
+    build_scene(data, mist=mist)
 
 
 def main(argv: list[str] | None = None) -> int:
