@@ -65,10 +65,10 @@ def demo(out: Path, *, run: Path | None = None, quick: bool = False, fresh: bool
     if fresh and run.exists():
         shutil.rmtree(run)
     sets = ["--set", "preset=quick"] + [x for s in (QUICK_SETS if quick else []) for x in ("--set", s)]
-    from sim.io import run_finished
+    from sim.io import CHECKPOINT_FILE, run_finished
 
     if not run_finished(run):
-        resume = ["--resume"] if (run / "checkpoint.npz").is_file() else []
+        resume = ["--resume"] if (run / CHECKPOINT_FILE).is_file() else []
         _run([py, "-m", "sim", "run", "falling_water", "--out", run, *resume, *sets])
     mist_sets = ["--set", "n_mist=100"] if quick else []
     _run([py, "-m", "sim", "mist", "--out", run, "--from-run", run, "--quiet", *mist_sets])

@@ -199,6 +199,7 @@ def read_snapshot(path: str | Path) -> dict[str, Any]:
 
 
 CHECKPOINT_VERSION = 2
+CHECKPOINT_FILE = "checkpoint.npz"
 #: parameters a resumed run may change: the end time and the size limits;
 #: everything else fixes the result
 RESUMABLE = ("t_end", "max_particles", "max_frames", "max_steps")
@@ -454,7 +455,7 @@ def run_finished(folder: str | Path) -> bool:
     in ``log.jsonl``) with its checkpoint written, and, for the falling-water
     case, wrote its ``breakup.json``."""
     folder = Path(folder)
-    if not (folder / RUN_TOML).is_file() or not (folder / "checkpoint.npz").is_file():
+    if not (folder / RUN_TOML).is_file() or not (folder / CHECKPOINT_FILE).is_file():
         return False
     params = read_run_toml(folder)
     t_end = params["t_end"]

@@ -124,3 +124,30 @@ def test_bad_files_raise_one_sentence_user_errors(tmp_path):
             load_particles(path)
         msg = str(err.value)
         assert msg.endswith(".") and "\n" not in msg and str(path.name) in msg or why == "one particle, no d", why
+
+
+def test_mistviz_reads_run_folders_only_through_sim_io():
+    """No module of mistviz opens a run folder's files itself: every np.load, json.loads,
+    tomllib and meshio.read in mistviz is one of the few that read the pictures' own files
+    (a camera file, a movie's manifest, another solver's CSV, the mist file when sim.mist is
+    absent), and none names a run-folder file; sim.io is where those are read."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "mistviz"
+    readers = re.compile(r"np\.load\(|np\.loadtxt\(|json\.loads?\(|tomllib\.loads?\(|meshio\.read\(")
+    names = re.compile(r"[\"'](run\.toml|log\.jsonl|breakup\.json|walls\.json|checkpoint\.npz)[\"']")
+    allowed = {("build.py", "tomllib.loads("),              # --camera CAMERA.toml
+               ("animate.py", "json.loads("),               # the movie's frames manifest
+               ("io.py", "np.loadtxt("),                    # another solver's CSV table
+               ("geometry/mist.py", "np.load(")}            # a mist file without sim.mist
+    found, named = set(), []
+    for f in sorted(root.rglob("*.py")):
+        rel = f.relative_to(root).as_posix()
+        text = f.read_text()
+        found |= {(rel, m.group(0)) for m in readers.finditer(text)}
+        named += [(rel, m.group(1)) for m in names.finditer(text)]   # a path built by hand
+    assert found <= allowed, sorted(found - allowed)
+    assert found >= {("build.py", "tomllib.loads(")}      # the search does see a reader
+    assert named == [], named
+    assert names.search('run_dir / "breakup.json"')          # ... would be seen
