@@ -19,19 +19,60 @@ KERNELS = Path(__file__).resolve().parent / "kernels"
 MESSAGE = "compiling the solver's kernels, once, about a minute (falling-water warmup does it ahead)"
 
 
-def kernels_cold() -> bool:
-    """True when a kernel module of :mod:`sim.kernels` has no cache newer than its source."""
-    cache = KERNELS / "__pycache__"
-    for src in KERNELS.glob("*.py"):
+#: written beside the caches once every kernel has been compiled: the sources it was compiled from
+STAMP = "warm.json"
+
+
+def _kernel_sources() -> list[Path]:
+    """The modules of :mod:`sim.kernels` that hold numba kernels."""
+    out = []
+    for src in sorted(KERNELS.glob("*.py")):
         if src.name in ("__init__.py", "conf.py"):
             continue
         text = src.read_text()
-        if "@njit" not in text and "njit(" not in text:
-            continue
-        idx = list(cache.glob(f"{src.stem}.*.nbi")) if cache.is_dir() else []
-        if not idx or max(p.stat().st_mtime for p in idx) < src.stat().st_mtime:
+        if "@njit" in text or "njit(" in text:
+            out.append(src)
+    return out
+
+
+def _stamp() -> dict:
+    from importlib.metadata import version
+
+    return {"numba": version("numba"),
+            "sources": {s.name: [s.stat().st_mtime_ns, s.stat().st_size] for s in _kernel_sources()}}
+
+
+def kernels_cold() -> bool:
+    """True when a kernel of :mod:`sim.kernels` is still to be compiled: a kernel module has
+    no cache, or the sources (or numba) differ from those :func:`compile_kernels` last
+    compiled (its stamp file beside the caches).
+
+    A stamp rather than the caches' times: a kernel that is only called from other kernels
+    keeps its first cache file however often its callers are compiled again, so after
+    an upgrade over an older install its cache stays older than its source for good.
+    """
+    import json
+
+    cache = KERNELS / "__pycache__"
+    for src in _kernel_sources():
+        if not (cache.is_dir() and any(cache.glob(f"{src.stem}.*.nbi"))):
             return True
-    return False
+    try:
+        return json.loads((cache / STAMP).read_text()) != _stamp()
+    except (OSError, ValueError):
+        return True
+
+
+def mark_warm() -> None:
+    """Record that the kernels are compiled from the present sources (see :func:`kernels_cold`);
+    a read-only install records nothing (numba then caches elsewhere, and every run checks)."""
+    import json
+
+    try:
+        (KERNELS / "__pycache__").mkdir(exist_ok=True)
+        (KERNELS / "__pycache__" / STAMP).write_text(json.dumps(_stamp()) + "\n")
+    except OSError:
+        pass
 
 
 def compile_kernels(progress: bool = False) -> float:
@@ -49,4 +90,5 @@ def compile_kernels(progress: bool = False) -> float:
             cfg = resolve_case_config(get_case(case), sets=sets)
             run(case, cfg, out=Path(tmp) / case, progress=False, vtu=False)
         run_mist(MistConfig(n_mist=20, t_end=0.002, n_ages=2), progress=False)
+    mark_warm()
     return time.perf_counter() - t0

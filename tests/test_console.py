@@ -83,3 +83,33 @@ def test_params_toml_is_a_config_file_of_every_parameter(tmp_path, capsys):
     uncommented = "\n".join(x[2:] for x in lines)          # every line uncommented is valid TOML
     values = tomllib.loads(uncommented)
     assert set(values) == set(names) and values["q"] == get_case("falling_water").Config().q
+
+
+def test_cold_means_a_kernel_module_without_cache_or_sources_changed_since_the_warmup(tmp_path, monkeypatch):
+    """kernels_cold on a stand-in kernels folder: cold without caches, cold with caches but
+    no stamp, warm once marked, cold again when a source changes (an upgrade rewrites the
+    sources; a kernel only called from other kernels keeps its old cache, so the caches'
+    times cannot tell) and when a module loses its cache."""
+    import os
+
+    import sim.warmup as w
+
+    k = tmp_path / "kernels"
+    (k / "__pycache__").mkdir(parents=True)
+    for name in ("a", "b"):
+        (k / f"{name}.py").write_text("from numba import njit\n\n@njit(cache=True)\ndef f(x):\n    return x\n")
+    (k / "conf.py").write_text("JIT = {}\n")
+    monkeypatch.setattr(w, "KERNELS", k)
+    assert w.kernels_cold()                                          # no caches
+    for name in ("a", "b"):
+        (k / "__pycache__" / f"{name}.f-3.py311.nbi").write_bytes(b"")
+    assert w.kernels_cold()                                          # caches, never marked
+    w.mark_warm()
+    assert not w.kernels_cold()
+    st = (k / "a.py").stat()
+    os.utime(k / "a.py", ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
+    assert w.kernels_cold()                                          # a source is newer
+    w.mark_warm()
+    assert not w.kernels_cold()
+    (k / "__pycache__" / "b.f-3.py311.nbi").unlink()
+    assert w.kernels_cold()                                          # a module lost its cache
