@@ -85,7 +85,6 @@ method for visual expression of falling water (2003), sec. 2(2).
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -93,12 +92,12 @@ import numpy as np
 
 from . import io
 from .errors import OneLineParser, UserError, run_command
+from .polyline import arc_to_nearest as _arc_to_nearest
 from .state import BULK, FLUID, ISOLATED, SURFACE, WALL
 
 #: pair distance of an isolation event, in d (the search circle r = 2.1 d of the paper)
 EVENT_RADIUS = 2.1
-KEYS = ("x", "y", "U_s", "theta", "x_fws", "t_window", "n_events", "n_births", "method", "n_splash",
-        "n_splash_events", "pool_level")
+KEYS = io.BREAKUP_KEYS
 #: births up to this height above a plunge pool's level (in d) are its splashes
 POOL_BAND_D = 3.0
 #: two isolations at most this far apart in time (s) "appear together"
@@ -220,11 +219,8 @@ def breakup_events(run_dir: str | Path, radius_d: float = EVENT_RADIUS, **kw) ->
 
 
 def _run_info(run_dir: Path) -> dict:
-    toml = Path(run_dir) / "run.toml"
-    if not toml.is_file():
-        return {}
-    from .config import load_toml
-    return load_toml(toml)
+    """The run's ``run.toml`` (:func:`sim.io.read_run_toml`), or {} when it has none."""
+    return io.read_run_toml(run_dir, missing_ok=True)
 
 
 def _apex(run_dir: Path, frames: list[dict]) -> tuple[float, float]:
@@ -291,17 +287,6 @@ def intact_tip(frame: dict, x_apex: float, y_min: float = -np.inf) -> np.ndarray
     if not jet.any():
         return None
     return P[jet][np.argmin(P[jet, 1])]
-
-
-def _arc_to_nearest(poly: np.ndarray, p: np.ndarray) -> float:
-    """Arc length along ``poly`` (K, 2) from its start to its point nearest ``p``."""
-    a, b = poly[:-1], poly[1:]
-    ab = b - a
-    L = np.hypot(ab[:, 0], ab[:, 1])
-    t = np.clip(((p - a) * ab).sum(1) / np.maximum(L * L, 1e-300), 0.0, 1.0)
-    dist = np.hypot(*(a + t[:, None] * ab - p).T)
-    i = int(np.argmin(dist))
-    return float(L[:i].sum() + t[i] * L[i])
 
 
 def surface_velocities(frames: list[dict], point, radius_d: float = 5.0) -> np.ndarray:
@@ -469,10 +454,7 @@ def pool_level_of(info: dict) -> float:
 
 def write_breakup(run_dir: str | Path, t_window=None, **kw) -> Path:
     """Compute the breakup point and write ``run_dir/breakup.json`` atomically; returns its path."""
-    result = compute_breakup(run_dir, t_window, **kw)
-    path = Path(run_dir) / "breakup.json"
-    io.write_text_atomic(path, json.dumps({k: result[k] for k in KEYS}, indent=2) + "\n")
-    return path
+    return io.write_breakup_json(run_dir, compute_breakup(run_dir, t_window, **kw))
 
 
 def how_placed(r: dict) -> str:
@@ -518,11 +500,13 @@ def main(argv: list[str] | None = None) -> int:
 
 def report(path) -> None:
     """Print the one-line summary of a ``breakup.json``."""
-    r = json.loads(Path(path).read_text())
+    r = io.read_breakup_json(path)
     print(f"breakup point ({r['x']:.4f}, {r['y']:.4f}) m from {how_placed(r)} in "
           f"[{r['t_window'][0]:.3g}, {r['t_window'][1]:.3g}] s: U_s = {r['U_s']:.3f} m/s, "
           f"theta = {r['theta']:.1f} deg, x_fws = {r['x_fws']:.4f} m -> {path}")
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from .errors import process_exit_code
+
+    raise SystemExit(process_exit_code(main()))
