@@ -5,6 +5,7 @@ command    what it does
 =========  ==================================================================
 run        run a case and write a run folder (``python -m sim run``)
 params     list a case's parameters (``python -m sim params``)
+preview    draw a geometry file's set-up, without running it (``python -m sim preview``)
 mist       the SPS mist clouds of a run (``python -m sim mist``)
 sweep      a grid of runs, serially or on Dask (``python -m sim sweep``)
 sweep-plot a column of a sweep's summary against a parameter
@@ -29,7 +30,7 @@ import sys
 import time
 from pathlib import Path
 
-SIM = ("run", "params", "mist", "sweep", "sweep-plot")
+SIM = ("run", "params", "preview", "mist", "sweep", "sweep-plot")
 VIZ = ("render", "animate", "show", "export")
 COMMANDS = SIM + ("breakup",) + VIZ + ("demo", "warmup")
 

@@ -497,6 +497,8 @@ BREAKUP_FILE = "breakup.json"
 #: the keys of ``breakup.json``, in the order they are written
 BREAKUP_KEYS = ("x", "y", "U_s", "theta", "x_fws", "t_window", "n_events", "n_births", "method", "n_splash",
                 "n_splash_events", "pool_level")
+#: the keys a result may leave out (a case without a plunge pool), with what is written for them
+BREAKUP_DEFAULTS = {"n_splash": 0, "n_splash_events": 0, "pool_level": None}
 #: the keys a reader needs as finite numbers (the mist model's U_s, theta, x_fws; the point)
 BREAKUP_NUMBERS = ("x", "y", "U_s", "theta", "x_fws")
 
@@ -505,7 +507,8 @@ def write_breakup_json(run_dir: str | Path, result: dict[str, Any]) -> Path:
     """Write ``run_dir/breakup.json`` atomically from a :func:`sim.breakup.compute_breakup`
     result (its :data:`BREAKUP_KEYS`); returns the path."""
     path = Path(run_dir) / BREAKUP_FILE
-    write_text_atomic(path, json.dumps(_jsonable({k: result[k] for k in BREAKUP_KEYS}), indent=2) + "\n")
+    out = {k: result.get(k, BREAKUP_DEFAULTS[k]) if k in BREAKUP_DEFAULTS else result[k] for k in BREAKUP_KEYS}
+    write_text_atomic(path, json.dumps(_jsonable(out), indent=2) + "\n")
     return path
 
 

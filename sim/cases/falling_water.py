@@ -1030,8 +1030,8 @@ def finalize(out, cfg: Config, summary) -> str:
         lines.append(f"no discharge estimate: {exc}")
     try:
         path = write_breakup(out, window, method="auto")
-        import json
-        r = json.loads(Path(path).read_text())
+        from ..io import read_breakup_json
+        r = read_breakup_json(path)
         lines.append(f"breakup point ({r['x']:.3f}, {r['y']:.3f}) m from {how_placed(r)}: "
                      f"U_s = {r['U_s']:.3f} m/s, theta = {r['theta']:.1f} deg, x_fws = {r['x_fws']:.3f} m "
                      f"-> {path}")

@@ -49,7 +49,6 @@ stored centreline, class edges and pool level, the same rule as here.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -256,13 +255,11 @@ def sources_from_run(run_dir: str | Path, *, n_sources: int = 4, pool_band_d: fl
     if "info_y_outflow" in info and "info_x_outflow" in info:
         edges = (float(info["info_y_outflow"]), float(info["info_x_outflow"]))
     win = None
-    bj = run_dir / "breakup.json"
-    if bj.is_file():
+    if (run_dir / sim_io.BREAKUP_FILE).is_file():
         try:
-            tw = json.loads(bj.read_text()).get("t_window")
-            if isinstance(tw, list) and len(tw) == 2 and all(isinstance(v, (int, float)) for v in tw):
-                win = (float(tw[0]), float(tw[1]))
-        except (OSError, json.JSONDecodeError, AttributeError):
+            tw = sim_io.read_breakup_json(run_dir, numbers=()).get("t_window")   # checked by the reader
+            win = None if tw is None else (float(tw[0]), float(tw[1]))
+        except UserError:
             win = None
     return sources_from_frames(frames, apex, n_sources=n_sources, t_window=win, pool_level=level,
                                pool_band_d=pool_band_d, fallback=fallback, edges=edges)
