@@ -1,0 +1,57 @@
+"""Write the references of the regression tier (``tests/test_regression.py``).
+
+Usage: ``PYTHONPATH=. python tests/ref/make_refs.py`` (about 10 s once the
+kernels are compiled). It reruns the coarse runs of ``tests/conftest.py``
+(:data:`REGRESSION_RUNS`: a 20-step dam break, 30 steps of falling water at
+the default Tu and at Tu = 0) and the tiny dam break of every solver option
+combination, and writes their end states to ``tests/ref/regression_*.npz``.
+
+Regenerate only for a change whose effect on the results is understood and
+stated in its commit (the tier exists to catch the others): the references
+were written by the solver as it stood before the step was split into its
+parts, and every change since has reproduced them.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+TESTS = Path(__file__).resolve().parents[1]
+
+
+def _conftest():
+    spec = importlib.util.spec_from_file_location("regression_conftest", TESTS / "conftest.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def main(names=None) -> None:
+    c = _conftest()
+    t0 = time.perf_counter()
+    for name in c.REGRESSION_RUNS:
+        if names and name not in names:
+            continue
+        state, dts = c.regression_run(name)
+        path = c.REF_DIR / f"regression_{name}.npz"
+        np.savez_compressed(path, **c.state_arrays(state, dts))
+        print(f"{path.name}: {state.N} particles, {len(dts)} steps to t = {state.t:.6f} s, "
+              f"{path.stat().st_size / 1e3:.0f} kB")
+    if not names or "combinations" in names:
+        arrays = {}
+        for combo in c.combinations():
+            key = c.combination_key(combo)
+            arrays.update({f"{key}__{k}": v for k, v in c.combination_run(combo).items()})
+        np.savez_compressed(c.COMBINATION_FILE, **arrays)
+        print(f"{c.COMBINATION_FILE.name}: {len(c.combinations())} combinations, "
+              f"{c.COMBINATION_FILE.stat().st_size / 1e3:.0f} kB")
+    print(f"done in {time.perf_counter() - t0:.1f} s")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
