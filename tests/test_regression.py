@@ -19,9 +19,13 @@ Tolerance: each float field within ``1e-12 max|ref|`` of the reference (a
 step that keeps the order of every sum reproduces it to the bit; a change
 that only reorders sums stays within it over these few steps), integer
 fields (kinds, ids, labels) and the step count exactly. A coefficient of one
-kernel changed by 1e-9 (the Wendland weight's ``4 q`` to ``4.000000004 q``)
-moved the dam break's pressures by 1.6e-8 of their maximum, 1e4 times the
-tolerance, and failed every combination with the Wendland weight.
+kernel changed by 1e-9 (the Wendland weight's ``1 + 4 q`` to ``1 +
+4.000000004 q``) failed 26 of the 45 checks: the three coarse runs (their
+positions moved by 2e-11 m in the dam break and 8e-11 m in the falling
+water, 25 and 100 times the tolerance) and every combination with the
+Wendland weight (positions by 1.6e-12 to 1.3e-9 m against 1.2e-13 m); the
+combinations with the standard weight, which the change does not touch,
+passed.
 """
 
 from __future__ import annotations
