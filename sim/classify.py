@@ -89,15 +89,72 @@ def reference_density(d: float, params: ClassifyParams | None = None) -> float:
     return reference_values(d, params.re_n, weight_code(params.weight))[0]
 
 
+def surface_test(n, asym, n0, params: ClassifyParams):
+    """Rule 2's density test: ``n < beta n0`` with a one-sided neighbourhood (``asym`` above ``params.asym``),
+    or ``n < beta_min n0`` (the solver also applies it to walls: a wall that passes it faces air)."""
+    return ((n < params.beta * n0) & (asym > params.asym)) | (n < params.beta_min * n0)
+
+
 def labels_from_density(kind, n, asym, nfluid, n0, params: ClassifyParams):
     """Labels from precomputed density, asymmetry and fluid neighbour count (rules 1-3)."""
     kind = np.asarray(kind)
     label = np.full(len(kind), NONFLUID, np.int8)
     fluid = kind == FLUID
-    surface = ((n < params.beta * n0) & (asym > params.asym)) | (n < params.beta_min * n0)
+    surface = surface_test(n, asym, n0, params)
     label[fluid] = np.where(nfluid[fluid] <= params.iso_neighbours, ISOLATED,
                             np.where(surface[fluid], SURFACE, BULK))
     return label
+
+
+@dataclass(frozen=True)
+class DensityPass:
+    """What one density pass of the classifier gives (:func:`classify_density`).
+
+    Attributes
+    ----------
+    label : (N,) int8 labels (rules 1-3).
+    n, asym, nfluid : the classifier's number density, asymmetry and fluid neighbour count.
+    n2 : the number density with a second weight (zeros when none was asked).
+    div : the divergence sums ``sum_j (u_j - u_i) . r_ij / r^2 w_ij`` (zeros when no velocity was given).
+    lap : (N, 2) the Laplacian asked along with the pass (zeros when none was asked).
+    """
+
+    label: np.ndarray
+    n: np.ndarray
+    asym: np.ndarray
+    nfluid: np.ndarray
+    n2: np.ndarray
+    div: np.ndarray
+    lap: np.ndarray
+
+
+_NONE2 = np.zeros((0, 2))
+_NO_ROWS = np.zeros(0, np.bool_)
+
+
+def classify_density(pos, kind, start, idx, d, n0, params: ClassifyParams, rows, *, wk2: int = -1, vel=None,
+                     laplacian=None) -> DensityPass:
+    """The classifier's density pass over ``rows`` and the labels it gives: the one place that joins the two.
+
+    Parameters
+    ----------
+    pos, kind : positions (m) and kinds.  start, idx : CSR list holding at least the pairs within ``re_n d``.
+    d : particle diameter (m).  n0 : the classifier's reference density.  params : its thresholds.
+    rows : (N,) bool, the particles to evaluate (the others get 0 and their kind's label).
+    wk2 : a second weight code for ``n2`` (and the divergence), or -1 (the classifier's weight).
+    vel : (N, 2) velocities whose divergence sums come from the same pass, or None.
+    laplacian : ``(u, re_lap, wk_lap, coef, lap_rows)``: the Laplacian of ``u`` from the same pass
+        (:func:`sim.kernels.operators.density_pass`), or None.
+    """
+    from .kernels.operators import density_pass
+    from .kernels.weights import weight_code
+
+    re = params.re_n * d
+    wk = weight_code(params.weight)
+    u, re_lap, wk_lap, coef, lap_rows = laplacian if laplacian is not None else (_NONE2, re, wk, 1.0, _NO_ROWS)
+    n, asym, nfluid, n2, div, lap = density_pass(pos, kind, start, idx, re, wk, wk2, d, rows,
+                                                 _NONE2 if vel is None else vel, u, re_lap, wk_lap, coef, lap_rows)
+    return DensityPass(labels_from_density(kind, n, asym, nfluid, n0, params), n, asym, nfluid, n2, div, lap)
 
 
 def classify_particles(pos, kind, d, params: ClassifyParams | None = None, n0: float | None = None,
@@ -119,21 +176,17 @@ def classify_particles(pos, kind, d, params: ClassifyParams | None = None, n0: f
     n : (N,) float64, number density ``sum_j w_ij`` (for every particle).
     """
     from .kernels.neighbours import build_neighbours
-    from .kernels.operators import density_asymmetry
-    from .kernels.weights import weight_code
 
     params = params or ClassifyParams()
     pos = np.ascontiguousarray(pos, dtype=np.float64).reshape(-1, 2)
     kind = np.ascontiguousarray(kind, dtype=np.int8).reshape(len(pos))
     if n0 is None:
         n0 = reference_density(d, params)
-    re = params.re_n * d
     if neighbours is None:
-        neighbours = build_neighbours(pos, re)
+        neighbours = build_neighbours(pos, params.re_n * d)
     start, idx = neighbours
-    rows = np.ones(len(pos), np.bool_)
-    n, asym, nfluid = density_asymmetry(pos, kind, start, idx, re, weight_code(params.weight), d, rows)
-    return labels_from_density(kind, n, asym, nfluid, n0, params), n
+    out = classify_density(pos, kind, start, idx, d, n0, params, np.ones(len(pos), np.bool_))
+    return out.label, out.n
 
 
 def update_isolation(state, new_label) -> None:

@@ -1,32 +1,37 @@
 """The semi-implicit MPS scheme: composes the kernels of :mod:`sim.kernels` into a step.
 
-One step (Koshizuka and Oka 1996), ``dt`` the step and ``D = 2``:
+One step (Koshizuka and Oka 1996), ``dt`` the step and ``D = 2``, each part
+one method of :class:`MPSScheme`:
 
-1. neighbour list for ``re_lap d`` plus a skin, and its restriction to
-   ``re_n d`` plus the skin (the list itself when ``re_n >= re_lap``), kept
+1. (:meth:`~MPSScheme._refresh_lists`, :class:`NeighbourLists`) neighbour
+   list for ``re_lap d`` plus a skin, and its restriction to ``re_n d`` plus
+   the skin (the list itself when ``re_n >= re_lap``), kept
    from earlier steps until a particle has moved half the skin from where
    the list was built: checked at ``r^n``, ``r*`` and ``r^{n+1}``, rebuilt
    where it fails (at ``r^{n+1}`` for the classification and the next
    step), renumbered when the time loop has removed particles
    (:meth:`MPSScheme.forget_neighbours`);
-2. explicit part: ``u* = u^n + dt (nu <lap u>^n + g [+ sigma kappa delta / rho])``,
-   ``r* = r^n + dt u*`` (fluid); walls and dummies move with their prescribed
+2. (:meth:`~MPSScheme._explicit`) explicit part: ``u* = u^n + dt (nu
+   <lap u>^n + g [+ sigma kappa delta / rho])``, ``r* = r^n + dt u*`` (fluid); walls and dummies move with their prescribed
    ``vel``, which is never changed;
 3. collision model (Koshizuka's, restitution ``restitution``, at ``collision_dist d``);
-4. ``n*`` at ``r*``; Dirichlet particles (``p = 0``): fluid labelled surface
-   or isolated by the shared classifier at ``r*``;
-5. PPE (:mod:`sim.kernels.ppe`) over the fluid (``mirror`` walls: ghost
-   pressures ``p_i + rho g . r_ij``, a Neumann condition) or over fluid and
+4. (:meth:`~MPSScheme._pressure_system`) ``n*`` at ``r*``; Dirichlet
+   particles (``p = 0``): fluid labelled surface or isolated by the shared
+   classifier at ``r*`` (:func:`sim.classify.classify_density`, the same
+   pass); the source (:data:`sim.kernels.ppe.SOURCES`);
+5. (:meth:`~MPSScheme._solve`) PPE (:mod:`sim.kernels.ppe`) over the fluid
+   (``mirror`` walls: ghost pressures ``p_i + rho g . r_ij``, a Neumann condition) or over fluid and
    walls (``ppe`` walls), dummies excluded, by CG warm-started from
    ``state.p_ppe`` (the last solve before clipping); negative pressures are
    set to 0. With ``mirror`` walls the source sees the walls in the frame that falls with gravity over the step
    (``r_w + g dt^2``, ``u_w + g dt``): the ghosts already carry the
    hydrostatic reaction;
-6. ``u^{n+1} = u* - dt/rho <grad p>``, ``r^{n+1} = r* - dt^2/rho <grad p>``
-   (gradient model ``gradient``), then the pair repulsion below
+6. (:meth:`~MPSScheme._correct`) ``u^{n+1} = u* - dt/rho <grad p>``,
+   ``r^{n+1} = r* - dt^2/rho <grad p>`` (gradient model ``gradient``,
+   :data:`sim.kernels.operators.GRADIENTS`), then the pair repulsion below
    ``repulsion_dist d``;
-7. classification at ``r^{n+1}`` and the isolation bookkeeping, ``state.n``,
-   ``state.p`` (walls: extrapolated from their fluid neighbours),
+7. (:meth:`~MPSScheme._classify_end`) classification at ``r^{n+1}`` and the
+   isolation bookkeeping, ``state.n``, ``state.p`` (walls: extrapolated from their fluid neighbours),
    ``state.label``, ``state.t += dt``, ``state.step += 1``.
 
 Negative pressures are clipped to 0 after the solve (Koshizuka and Oka
@@ -52,20 +57,23 @@ S. Koshizuka and Y. Oka, Nucl. Sci. Eng. 123 (1996) 421-434.
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
+from dataclasses import dataclass
 
 import numba
 import numpy as np
 
-from .classify import ClassifyParams, labels_from_density, update_isolation
+from .classify import ClassifyParams, classify_density, surface_test, update_isolation
 from .config import SolverConfig
 from .errors import DivergenceError, UserError
 from .kernels import operators as ops
 from .kernels.neighbours import build_neighbours, ordered_subset, restrict_neighbours, subset_neighbours
+from .kernels.operators import GRADIENTS
 from .kernels.ppe import SOURCES, assemble_ppe, solve_ppe
 from .kernels.weights import reference_values, weight_code
 from .state import DUMMY, FLUID, ISOLATED, SURFACE, WALL, ParticleState
 
-__all__ = ["MPSScheme", "SolverConfig"]
+__all__ = ["MPSScheme", "NeighbourLists", "SolverConfig"]
 
 DIM = 2
 #: below this many particles the kernels run on one thread (thread start-up costs more than it saves,
@@ -92,6 +100,82 @@ DEPTH_OFFSET = 23.0
 #: the depth is twice the hydrostatic head of the median fluid pressure (exact for a rectangular tank at
 #: rest): pairs thrown together (spikes of 1e4-1e5 Pa in a nappe) and the impact of a surge on a wall, which
 #: put the 99 % quantile of a dam break at d = 2.5 mm at 2.3 times its column's height, leave it alone
+
+_NONE2 = np.zeros((0, 2))
+
+
+@contextmanager
+def _clock(info: dict, key: str):
+    """Add the seconds the block takes to ``info[key]``."""
+    t = time.perf_counter()
+    try:
+        yield
+    finally:
+        info[key] = info.get(key, 0.0) + (time.perf_counter() - t)
+
+
+@dataclass(frozen=True, kw_only=True)
+class NeighbourLists:
+    """The neighbour lists of a step, kept for the next steps while they hold.
+
+    Attributes
+    ----------
+    wide : CSR ``(start, idx)`` of the pairs within ``max(re_n, re_lap) d +
+        skin`` (rows of dummies empty): the Laplacian, the PPE matrix, the
+        surface tension and the turbulence model loop over it.
+    near : the pairs of ``wide`` within ``re_n d + skin``, in the order of
+        ``wide`` (``wide`` itself when ``re_n >= re_lap``): the density, the
+        source, the gradient, the collisions and the repulsion loop over it.
+    pos : (N, 2) the positions they were built at (m).
+    skin : how much farther than the radii they reach (m).
+    ids : (N,) the ids of the particles they were built for.
+    """
+
+    wide: tuple
+    near: tuple
+    pos: np.ndarray
+    skin: float
+    ids: np.ndarray
+
+    @property
+    def shared(self) -> bool:
+        """True when ``near`` is ``wide`` (one radius)."""
+        return self.near is self.wide
+
+    def hold_at(self, pos: np.ndarray) -> bool:
+        """True while no particle has moved more than half the skin from where the lists were built."""
+        return 2.0 * ops.max_displacement(pos, self.pos, np.ones(len(pos), np.bool_)) <= self.skin
+
+    def after_removal(self, ids: np.ndarray) -> "NeighbourLists | None":
+        """The lists without the particles removed since (the time loop removes outflow), or None
+        when ``ids`` is not an ordered subset of the lists' ids."""
+        if len(ids) > len(self.ids):
+            return None
+        keep = ordered_subset(self.ids, ids)
+        if len(keep) != len(self.ids):
+            return None
+        wide = subset_neighbours(self.wide[0], self.wide[1], keep)
+        near = wide if self.shared else subset_neighbours(self.near[0], self.near[1], keep)
+        return NeighbourLists(wide=wide, near=near, pos=self.pos[keep], skin=self.skin, ids=ids.copy())
+
+
+@dataclass(frozen=True, kw_only=True)
+class PressureSystem:
+    """The pressure equation of a step before its matrix (:meth:`MPSScheme._pressure_system`).
+
+    Attributes
+    ----------
+    unknown : (N,) bool, the particles solved for.  rhs : (N,) the source
+        term scaled as the matrix, ``-(lambda n0 / 2D) S``.  shift : the
+        compressibility term on the diagonal.  mirror : mirror walls.
+    g : gravity vector (m/s^2).
+    """
+
+    unknown: np.ndarray
+    rhs: np.ndarray
+    shift: float
+    mirror: bool
+    g: tuple
 
 
 class MPSScheme:
@@ -126,8 +210,9 @@ class MPSScheme:
         self.n0_k, self.lam_k = reference_values(cfg.d, cfg.re_n, self.wk)
         self.n0_lap, self.lam_lap = reference_values(cfg.d, cfg.re_lap, self.wk)
         self._source = SOURCES[cfg.ppe_source]
+        self._gradient = GRADIENTS[cfg.gradient]
         self._re_max = max(cfg.re_n, cfg.re_lap) * cfg.d
-        self._nb_cache = None
+        self._lists: NeighbourLists | None = None
         self._lap_cache = None
         #: ``2 D / (lambda n0)`` of the Laplacian
         self._lap_coef = 2.0 * DIM / (self.lam_lap * self.n0_lap)
@@ -250,90 +335,112 @@ class MPSScheme:
         return most if self.cfg.threads <= 0 else min(self.cfg.threads, most)
 
     def _step(self, state: ParticleState, dt: float) -> dict:
-        """One step of at most ``dt`` on the current thread count (:meth:`step`)."""
-        cfg = self.cfg
+        """One step of at most ``dt`` on the current thread count (:meth:`step`): the parts 1-7 in turn."""
         t_begin = time.perf_counter()
         if not state.is_finite():
             raise DivergenceError(state.step, state.t, "the particle state holds NaN or infinite values")
         h = self.stable_dt(state)
         dt = float(min(dt, h))
-        # the density term of the source relaxes the density error over the
-        # stable step h, whatever step is taken: at rest its share of the
-        # pressure is then the same for every dt (a shorter step that lands on
-        # an output time does not upset the hydrostatic balance), and a sliver
-        # of a step does not correct the whole error at once (which would give
-        # the particles a velocity ~ density error * d / dt)
-        dt_density = h
         if not dt > 0:
             raise DivergenceError(state.step, state.t, f"the time step {dt} is not positive")
-        info = {"dt": dt, "rebuilds": 0}
-        d, rho = cfg.d, cfg.rho
-        re_n, re_lap = cfg.re_n * d, cfg.re_lap * d
-        kind = state.kind
-        fluid = kind == FLUID
-        active = kind != DUMMY
-        pos0, vel0 = state.pos, state.vel
-        N = state.N
+        info = {"dt": dt, "rebuilds": 0, "neighbours": 0.0, "assemble": 0.0, "solve": 0.0, "ppe_iters": 0}
+        with _clock(info, "neighbours"):
+            lists = self._refresh_lists(self._kept_lists(state.id), state.pos, state, info,
+                                        skin=self._skin(state, dt))
+        with _clock(info, "explicit"):
+            u_star, r_star = self._explicit(state, lists, dt, info)
+        with _clock(info, "neighbours"):
+            lists = self._refresh_lists(lists, r_star, state, info)
+        with _clock(info, "assemble"):
+            system = self._pressure_system(state, lists, u_star, r_star, dt, h)
+        p, p_solved, urows = self._solve(state, lists, system, r_star, info)
+        with _clock(info, "correct"):
+            self._correct(state, lists, system, p, p_solved, urows, u_star, r_star, dt, info)
+        with _clock(info, "classify"):
+            lists = self._refresh_lists(lists, state.pos, state, info)
+            self._lists = lists
+            self._classify_end(state, lists.near, with_laplacian=self.cfg.nu > 0 and lists.shared)
+        info["correct"] += info["classify"]
+        if not state.is_finite():
+            raise DivergenceError(state.step, state.t, "NaN or infinite values appeared during the step")
+        info["total"] = time.perf_counter() - t_begin
+        return info
 
-        # 1. neighbours with a skin
-        t = time.perf_counter()
-        vmax = float(ops.max_speed(vel0, kind, -1))
-        reach = dt * (vmax + cfg.g * dt)          # how far a particle may move this step
-        skin = max(NEIGHBOUR_SKIN * d, 3.0 * reach)
-        cache = self._nb_cache
-        self._nb_cache = None
-        if cache is not None and len(cache[4]) != N:
-            cache = self._cache_after_removal(cache, state.id)
-        all_rows = np.ones(N, np.bool_)
-        if (cache is not None and len(cache[2]) == N and cache[3] >= skin
-                and np.array_equal(cache[4], state.id)
-                and 2.0 * ops.max_displacement(pos0, cache[2], all_rows) <= cache[3]):
-            # the lists of an earlier step still hold at r^n; r* and r^{n+1} are checked below
-            nb, nbs, nb_pos, skin = cache[:4]
-        else:
-            nb = build_neighbours(pos0, self._re_max + skin, active)
-            nb_pos = pos0.copy()
-            nbs = self._small_list(pos0, nb, re_n, skin)
-            info["rebuilds"] += 1
-        info["neighbours"] = time.perf_counter() - t
+    # ------------------------------------------------------------------ 1. neighbour lists
+    def _skin(self, state: ParticleState, dt: float) -> float:
+        """The skin (m) the lists of a step of ``dt`` need: ``NEIGHBOUR_SKIN d``, or three times the farthest
+        a particle may move over the step (its speed plus what gravity adds)."""
+        vmax = float(ops.max_speed(state.vel, state.kind, -1))
+        reach = dt * (vmax + self.cfg.g * dt)
+        return max(NEIGHBOUR_SKIN * self.cfg.d, 3.0 * reach)
 
-        # 2. explicit: viscosity, gravity, surface tension
-        t = time.perf_counter()
-        none = np.zeros((0, 2))
-        lap = st = none
+    def _kept_lists(self, ids: np.ndarray) -> NeighbourLists | None:
+        """The lists of the last step for the particles ``ids`` (renumbered when some were removed), or None."""
+        lists, self._lists = self._lists, None
+        if lists is not None and len(lists.ids) != len(ids):
+            lists = lists.after_removal(ids)
+        if lists is None or not np.array_equal(lists.ids, ids):
+            return None
+        return lists
+
+    def _refresh_lists(self, lists: NeighbourLists | None, pos: np.ndarray, state: ParticleState, info: dict,
+                       skin: float | None = None) -> NeighbourLists:
+        """``lists`` while they hold at ``pos`` (and have at least ``skin``), else new lists built at ``pos``.
+
+        The new lists get ``skin`` (default: that of ``lists``); a rebuild is counted in ``info["rebuilds"]``.
+        """
+        if lists is not None and (skin is None or lists.skin >= skin) and lists.hold_at(pos):
+            return lists
+        skin = lists.skin if skin is None else skin
+        wide = build_neighbours(pos, self._re_max + skin, state.kind != DUMMY)
+        re_n = self.cfg.re_n * self.cfg.d
+        near = wide if re_n >= self._re_max else restrict_neighbours(pos, wide[0], wide[1], re_n + skin)
+        info["rebuilds"] += 1
+        return NeighbourLists(wide=wide, near=near, pos=pos.copy(), skin=skin, ids=state.id.copy())
+
+    # ------------------------------------------------------------------ 2-3. explicit part and collisions
+    def _explicit(self, state: ParticleState, lists: NeighbourLists, dt: float, info: dict):
+        """``u*`` and ``r*`` of the fluid: viscosity, gravity, surface tension, turbulence, then collisions."""
+        cfg = self.cfg
+        pos0, vel0, kind = state.pos, state.vel, state.kind
+        wide, near = lists.wide, lists.near
+        lap = st = _NONE2
         if cfg.nu > 0:
-            lc = self._lap_cache
-            if lc is not None and lc[0] is pos0 and lc[1] is vel0:
-                lap = lc[2]     # computed with the classification that ended the last step
+            kept = self._lap_cache
+            if kept is not None and kept[0] is pos0 and kept[1] is vel0:
+                lap = kept[2]     # computed with the classification that ended the last step
             else:
-                lap = ops.laplacian_vector(vel0, pos0, nb[0], nb[1], re_lap, self.wk, self._lap_coef, fluid)
+                lap = ops.laplacian_vector(vel0, pos0, wide[0], wide[1], cfg.re_lap * cfg.d, self.wk,
+                                           self._lap_coef, kind == FLUID)
         if cfg.sigma > 0:
-            st = self._surface_tension(state, nb)
+            st = self._surface_tension(state, wide)
         u_star, r_star = ops.explicit_update(vel0, pos0, kind, lap, float(cfg.nu), st, -cfg.g, dt)
         if self._turb is not None:
-            t_turb = time.perf_counter()
-            info["forced"] = self._turbulence(state, nb, u_star, r_star, dt)
-            info["turbulence"] = time.perf_counter() - t_turb
+            with _clock(info, "turbulence"):
+                info["forced"] = self._turbulence(state, wide, u_star, r_star, dt)
+        info["collisions"] = 0
         if cfg.collision:
-            r_star, u_star, hits = ops.collision(r_star, u_star, kind, nbs[0], nbs[1], cfg.collision_dist * d,
-                                                 cfg.restitution, dt, fluid)
+            r_star, u_star, hits = ops.collision(r_star, u_star, kind, near[0], near[1], cfg.collision_dist * cfg.d,
+                                                 cfg.restitution, dt, kind == FLUID)
             info["collisions"] = int(hits)
-        else:
-            info["collisions"] = 0
-        info["explicit"] = time.perf_counter() - t
+        return u_star, r_star
 
-        t = time.perf_counter()
-        if 2.0 * ops.max_displacement(r_star, nb_pos, all_rows) > skin:
-            nb = build_neighbours(r_star, self._re_max + skin, active)
-            nb_pos = r_star.copy()
-            nbs = self._small_list(r_star, nb, re_n, skin)
-            info["rebuilds"] += 1
-        info["neighbours"] += time.perf_counter() - t
+    # ------------------------------------------------------------------ 4. the pressure system
+    def _pressure_system(self, state: ParticleState, lists: NeighbourLists, u_star, r_star, dt: float,
+                         h: float) -> PressureSystem:
+        """``n*``, the Dirichlet set and the source at ``r*`` (the matrix follows in :meth:`_solve`).
 
-        # 3-4. n*, Dirichlet set, source, matrix
-        t = time.perf_counter()
+        The density term of the source relaxes the density error over the
+        stable step ``h``, whatever step is taken: at rest its share of the
+        pressure is then the same for every ``dt`` (a shorter step that lands
+        on an output time does not upset the hydrostatic balance), and a
+        sliver of a step does not correct the whole error at once (which
+        would give the particles a velocity ~ density error * d / dt).
+        """
+        cfg = self.cfg
+        kind = state.kind
+        near = lists.near
         mirror = cfg.wall_pressure == "mirror"
-        gvec = (0.0, -cfg.g)
         if mirror:
             # walls seen from the frame that falls with gravity over the step: the
             # hydrostatic part of the wall reaction comes from the ghost pressures
@@ -344,82 +451,82 @@ class MPSScheme:
         # divergence sum of the mixed source, in one pass
         same_weight = self.wk == self.cls_wk
         with_div = cfg.ppe_source == "mixed"
-        n_cls, asym, nfluid, n_star, div_sum = ops.density_divergence(
-            r_src, u_src if with_div else none, kind, nbs[0], nbs[1], re_n, self.cls_wk,
-            -1 if same_weight else self.wk, d, active)
-        if same_weight:
-            n_star = n_cls
-        lab = labels_from_density(kind, n_cls, asym, nfluid, self.n0, self.classify_params)
-        fluid_unknown = fluid & (lab != SURFACE) & (lab != ISOLATED)
-        if mirror:
-            unknown = fluid_unknown
-        else:
-            cp = self.classify_params
-            wall_air = (kind == WALL) & (((n_cls < cp.beta * self.n0) & (asym > cp.asym))
-                                         | (n_cls < cp.beta_min * self.n0))
-            unknown = fluid_unknown | ((kind == WALL) & ~wall_air)
-        src = self._source(n_star=n_star, n0=self.n0_k, rho=rho, dt=dt, dt_density=dt_density, gamma=cfg.ppe_gamma, vel=u_src,
-                           pos=r_src, start=nbs[0], idx=nbs[1], re=re_n, wk=self.wk, rows=unknown,
-                           div_sum=div_sum if with_div else None)
+        dens = classify_density(r_src, kind, near[0], near[1], cfg.d, self.n0, self.classify_params,
+                                kind != DUMMY, wk2=-1 if same_weight else self.wk,
+                                vel=u_src if with_div else None)
+        n_star = dens.n if same_weight else dens.n2
+        unknown = (kind == FLUID) & (dens.label != SURFACE) & (dens.label != ISOLATED)
+        if not mirror:      # walls are unknowns too, but those facing air
+            wall = kind == WALL
+            unknown = unknown | (wall & ~surface_test(dens.n, dens.asym, self.n0, self.classify_params))
+        src = self._source(n_star=n_star, n0=self.n0_k, rho=cfg.rho, dt=dt, dt_density=h, gamma=cfg.ppe_gamma,
+                           vel=u_src, pos=r_src, start=near[0], idx=near[1], re=cfg.re_n * cfg.d, wk=self.wk,
+                           rows=unknown, div_sum=dens.div if with_div else None)
         scale = self.lam_lap * self.n0_lap / (2.0 * DIM)
-        shift = scale * rho * cfg.ppe_alpha / dt_density**2
-        rhs_src = -scale * src
-        info["assemble"] = time.perf_counter() - t
-        info["solve"] = 0.0
-        info["ppe_iters"] = 0
-        # with mirror walls the wall pressures of the previous step enter the PPE as known values;
-        # a fresh state (all pressures zero) gets extra passes so that they settle at once
+        return PressureSystem(unknown=unknown, rhs=-scale * src, shift=scale * cfg.rho * cfg.ppe_alpha / h**2,
+                              mirror=mirror, g=(0.0, -cfg.g))
+
+    # ------------------------------------------------------------------ 5. the solve
+    def _solve(self, state: ParticleState, lists: NeighbourLists, system: PressureSystem, r_star, info: dict):
+        """The matrix and the CG solve; returns ``p`` (clipped), the unknowns' solution and their rows.
+
+        With mirror walls the wall pressures of the previous step enter the
+        PPE as known values; a fresh state (all pressures zero) gets
+        FRESH_START_WALL_PASSES more passes so that they settle at once.
+        """
+        cfg = self.cfg
+        kind = state.kind
+        wide = lists.wide
         p_known = state.p
         passes = 1
-        if mirror and not np.any(state.p[fluid]):
+        if system.mirror and not np.any(state.p[kind == FLUID]):
             passes = 1 + FRESH_START_WALL_PASSES
         for k_pass in range(passes):
-            first = k_pass == 0
-            t = time.perf_counter()
-            A, urows, diag, ghost = assemble_ppe(r_star, kind, unknown, nb[0], nb[1], re_lap, self.wk, shift,
-                                                 mirror=mirror, rho=rho, g=gvec, p_old=p_known)
-            b = rhs_src[urows] + ghost
-            info["assemble"] += time.perf_counter() - t
-
-            # 5. solve
-            t = time.perf_counter()
-            # warm start: the previous solve before clipping (a clipped start puts the
-            # residual of the few strongly negative rows back: 0.9 of |b| against 0.02)
-            x0 = (state.p_ppe if first else p_known)[urows] if cfg.warm_start else np.zeros(len(urows))
-            res = solve_ppe(A, diag, b, x0, tol=cfg.ppe_tol, maxiter=cfg.ppe_maxiter,
-                            preconditioner=cfg.preconditioner, pos=r_star[urows], d=d)
-            info["ppe_iters"] += res.iters
-            if not np.isfinite(res.residual) or res.residual > PPE_FAIL_RESIDUAL:
-                raise DivergenceError(state.step, state.t,
-                                      f"the pressure solve failed (relative residual {res.residual:.3g} after "
-                                      f"{res.iters} iterations)")
-            p = np.zeros(N)
-            p[urows] = res.x
-            p_solved = res.x
-            if cfg.clip_negative_pressure:
-                np.maximum(p, 0.0, out=p)
-            p_known = p
-            info["solve"] += time.perf_counter() - t
+            with _clock(info, "assemble"):
+                A, urows, diag, ghost = assemble_ppe(r_star, kind, system.unknown, wide[0], wide[1],
+                                                     cfg.re_lap * cfg.d, self.wk, system.shift, mirror=system.mirror,
+                                                     rho=cfg.rho, g=system.g, p_old=p_known)
+                b = system.rhs[urows] + ghost
+            with _clock(info, "solve"):
+                # warm start: the previous solve before clipping (a clipped start puts the
+                # residual of the few strongly negative rows back: 0.9 of |b| against 0.02)
+                x0 = (state.p_ppe if k_pass == 0 else p_known)[urows] if cfg.warm_start else np.zeros(len(urows))
+                res = solve_ppe(A, diag, b, x0, tol=cfg.ppe_tol, maxiter=cfg.ppe_maxiter,
+                                preconditioner=cfg.preconditioner, pos=r_star[urows], d=cfg.d)
+                info["ppe_iters"] += res.iters
+                if not np.isfinite(res.residual) or res.residual > PPE_FAIL_RESIDUAL:
+                    raise DivergenceError(state.step, state.t,
+                                          f"the pressure solve failed (relative residual {res.residual:.3g} after "
+                                          f"{res.iters} iterations)")
+                p = np.zeros(state.N)
+                p[urows] = res.x
+                if cfg.clip_negative_pressure:
+                    np.maximum(p, 0.0, out=p)
+                p_known = p
         info.update(ppe_converged=res.converged, ppe_residual=res.residual, ppe_unknowns=len(urows))
+        return p, res.x, urows
 
-        # 6. correction
-        t = time.perf_counter()
-        if mirror:
+    # ------------------------------------------------------------------ 6. the correction
+    def _correct(self, state: ParticleState, lists: NeighbourLists, system: PressureSystem, p, p_solved, urows,
+                 u_star, r_star, dt: float, info: dict) -> None:
+        """Gradient, ``u^{n+1}``, ``r^{n+1}``, pair repulsion; writes them, ``p``, ``p_ppe``, ``t``, ``step``."""
+        cfg = self.cfg
+        kind = state.kind
+        near = lists.near
+        fluid = kind == FLUID
+        re_n = cfg.re_n * cfg.d
+        if system.mirror:
             # wall pressures extrapolated from their fluid neighbours: the standard and CMPS
             # gradients use them, the corrected gradient uses its own ghosts; also the output
-            p = ops.wall_pressure(p, r_star, kind, nbs[0], nbs[1], re_n, self.wk, rho, gvec[0], gvec[1],
-                                  kind == WALL)
-        if cfg.gradient == "corrected":
-            grad = ops.corrected_gradient(p, r_star, kind, nbs[0], nbs[1], re_n, self.wk, fluid, mirror, rho,
-                                          gvec[0], gvec[1], AIR_BAND * rho * cfg.g * d)
-        else:
-            phat = ops.min_pressure(p, r_star, kind, nbs[0], nbs[1], re_n, fluid)
-            grad = ops.pressure_gradient(p, phat, r_star, kind, nbs[0], nbs[1], re_n, self.wk, DIM / self.n0_k,
-                                         fluid, cfg.gradient == "cmps")
+            p = ops.wall_pressure(p, r_star, kind, near[0], near[1], re_n, self.wk, cfg.rho, system.g[0],
+                                  system.g[1], kind == WALL)
+        grad = self._gradient(p=p, pos=r_star, kind=kind, start=near[0], idx=near[1], re=re_n, wk=self.wk,
+                              n0=self.n0_k, rows=fluid, mirror=system.mirror, rho=cfg.rho, g=system.g,
+                              band=AIR_BAND * cfg.rho * cfg.g * cfg.d)
         # fluid: u* - dt/rho grad p; walls and dummies: their prescribed motion
-        vel1, pos1 = ops.pressure_update(u_star, r_star, grad, vel0, pos0, kind, -(dt / rho), dt)
+        vel1, pos1 = ops.pressure_update(u_star, r_star, grad, state.vel, state.pos, kind, -(dt / cfg.rho), dt)
         if cfg.repulsion_dist > 0:     # fluid rows only: the walls keep their motion
-            pos1, vel1, hits = ops.pair_repulsion(pos1, vel1, kind, nbs[0], nbs[1], cfg.repulsion_dist * d,
+            pos1, vel1, hits = ops.pair_repulsion(pos1, vel1, kind, near[0], near[1], cfg.repulsion_dist * cfg.d,
                                                   cfg.repulsion, dt, fluid, True)
             info["repulsions"] = int(hits)
         state.pos = pos1
@@ -430,25 +537,6 @@ class MPSScheme:
         state.p_ppe = p_ppe
         state.t += dt
         state.step += 1
-        info["correct"] = time.perf_counter() - t
-
-        # 7. classification at r^{n+1}
-        t = time.perf_counter()
-        if 2.0 * ops.max_displacement(pos1, nb_pos, all_rows) > skin:
-            # new lists at r^{n+1}: the classification's, and the next step's
-            nb = build_neighbours(pos1, self._re_max + skin, active)
-            nb_pos = pos1.copy()
-            nbs = self._small_list(pos1, nb, re_n, skin)
-            info["rebuilds"] += 1
-        self._nb_cache = (nb, nbs, nb_pos, skin, state.id.copy())
-        self._classify_end(state, nbs, with_laplacian=cfg.nu > 0 and nbs is nb)
-        info["classify"] = time.perf_counter() - t
-        info["correct"] += info["classify"]
-
-        if not state.is_finite():
-            raise DivergenceError(state.step, state.t, "NaN or infinite values appeared during the step")
-        info["total"] = time.perf_counter() - t_begin
-        return info
 
     def forget_neighbours(self) -> None:
         """Drop the neighbour lists kept from the last step (the next step builds its own).
@@ -457,59 +545,35 @@ class MPSScheme:
         from a checkpoint builds its lists at the same steps, and sums its
         neighbours in the same order, as the uninterrupted run.
         """
-        self._nb_cache = None
+        self._lists = None
         self._lap_cache = None
 
-    # ------------------------------------------------------------------ helpers
-    def _classify_end(self, state, nb, with_laplacian=False):
+    # ------------------------------------------------------------------ 7. end-of-step classification
+    def _classify_end(self, state, near, with_laplacian=False):
         """Labels, density and isolation bookkeeping at the state's positions.
 
-        ``with_laplacian`` (``nb`` then holds the pairs within ``re_lap``):
-        the viscous Laplacian of the state's velocities comes from the same
-        pass and is kept for the next step, which uses it while the state's
-        ``pos`` and ``vel`` are still the arrays left here (the time loop
-        replaces them when it removes particles, and never edits them).
+        ``near``: a list holding the pairs within ``re_n`` (built here when
+        None). ``with_laplacian`` (``near`` then holds the pairs within
+        ``re_lap``): the viscous Laplacian of the state's velocities comes
+        from the same pass and is kept for the next step, which uses it
+        while the state's ``pos`` and ``vel`` are still the arrays left here
+        (the time loop replaces them when it removes particles, and never
+        edits them).
         """
-        d = self.cfg.d
-        re_n = self.cfg.re_n * d
+        cfg = self.cfg
         active = state.kind != DUMMY
         self._lap_cache = None
-        if nb is None:
-            nb = build_neighbours(state.pos, re_n, active)
+        if near is None:
+            near = build_neighbours(state.pos, cfg.re_n * cfg.d, active)
+        laplacian = None
         if with_laplacian:
-            n, asym, nfluid, lap = ops.density_laplacian(state.pos, state.kind, nb[0], nb[1], re_n, self.cls_wk, d,
-                                                         active, state.vel, self.cfg.re_lap * d, self.wk,
-                                                         self._lap_coef, state.kind == FLUID)
-            self._lap_cache = (state.pos, state.vel, lap)
-        else:
-            n, asym, nfluid = ops.density_asymmetry(state.pos, state.kind, nb[0], nb[1], re_n, self.cls_wk, d,
-                                                    active)
-        label = labels_from_density(state.kind, n, asym, nfluid, self.n0, self.classify_params)
-        state.n = n
-        update_isolation(state, label)
-
-    @staticmethod
-    def _cache_after_removal(cache, ids):
-        """The kept lists with the particles removed since (the time loop removes outflow), or None."""
-        nb, nbs, nb_pos, skin, old_ids = cache
-        if len(ids) > len(old_ids):
-            return None
-        keep = ordered_subset(old_ids, ids)
-        if len(keep) != len(old_ids):
-            return None
-        nb2 = subset_neighbours(nb[0], nb[1], keep)
-        nbs2 = nb2 if nbs is nb else subset_neighbours(nbs[0], nbs[1], keep)
-        return nb2, nbs2, nb_pos[keep], skin, ids.copy()
-
-    def _small_list(self, pos, nb, re, skin):
-        """The pairs of ``nb`` within ``re + skin``: the list the re_n kernels loop over.
-
-        ``nb`` itself when it was built for that radius (``re_lap <= re_n``);
-        a sub-list keeps the order of ``nb``, so the sums are the same either way.
-        """
-        if re >= self._re_max:
-            return nb
-        return restrict_neighbours(pos, nb[0], nb[1], re + skin)
+            laplacian = (state.vel, cfg.re_lap * cfg.d, self.wk, self._lap_coef, state.kind == FLUID)
+        dens = classify_density(state.pos, state.kind, near[0], near[1], cfg.d, self.n0, self.classify_params,
+                                active, laplacian=laplacian)
+        if with_laplacian:
+            self._lap_cache = (state.pos, state.vel, dens.lap)
+        state.n = dens.n
+        update_isolation(state, dens.label)
 
     def _turbulence(self, state, nb, u_star, r_star, dt) -> int:
         """Add the SPS viscous term and the synthetic-eddy increment to ``u*``, ``r*`` (in place).

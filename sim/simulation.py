@@ -161,7 +161,6 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
     """
     from .cases import get_case
     from .cases.base import particle_budget
-    from .classify import ClassifyParams, classify_particles, update_isolation
     from .mps import MPSScheme
 
     mod = get_case(case)
@@ -211,12 +210,7 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
     if setup.walls and not (resume and (out / io.WALLS_FILE).is_file()):
         io.write_walls(out / io.WALLS_FILE, setup.walls, outflow_y=setup.domain[2])
 
-    scheme = MPSScheme(cfg, state)
-    if not resume:
-        label, n = classify_particles(state.pos, state.kind, state.d,
-                                      ClassifyParams.from_config(cfg), n0=scheme.n0)
-        state.label, state.n = label, n
-        update_isolation(state, label)
+    scheme = MPSScheme(cfg, state)     # classifies the state: the first frame is complete
 
     wall0 = time.perf_counter()
     out_dt = cfg.output_dt

@@ -131,3 +131,15 @@ def test_params_from_config_and_a_cheap_import():
     code = "import sys, sim.classify; print('numba' in sys.modules, 'scipy' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split() == ["False", "False"]
+
+
+def test_the_shared_classifier_gives_the_labels_the_solver_ended_its_step_with(coarse_dam_break):
+    """The end state of the coarse dam break (tests/conftest.py): ``classify_particles`` on its positions
+    gives the labels the scheme set at the end of its last step, and the same densities within 1e-12 (the
+    scheme's list holds its pairs in another order) for every particle but the dummies (rows it skips)."""
+    state, _ = coarse_dam_break
+    label, n = classify_particles(state.pos, state.kind, state.d, ClassifyParams.from_config(SolverConfig()))
+    rows = state.kind != 2
+    assert np.array_equal(label, state.label)
+    assert np.abs(n[rows] - state.n[rows]).max() <= 1e-12 * n.max()
+    assert np.count_nonzero(label == SURFACE) > 20 and np.count_nonzero(label == BULK) > 100

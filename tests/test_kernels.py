@@ -125,3 +125,38 @@ def test_density_with_two_weights_in_one_pass_equals_two_passes():
     want = ops.laplacian_vector(u, pos, start, idx, 2.0 * d, w_sol, 3.0, fluid)
     assert np.array_equal(n, m) and np.array_equal(asym, a) and np.array_equal(nf, c)
     assert np.array_equal(lap, want) and np.abs(want).max() > 1.0
+
+
+def test_gradient_models_are_registered_by_their_configuration_names_and_give_a_linear_field():
+    """Every ``gradient`` choice of the configuration is in ``GRADIENTS``; on a regular lattice each model
+    gives the gradient of ``p = 3000 + 200 x - 900 y`` within 2 % (the minimum-pressure shift and the
+    antisymmetric pair term cancel there by symmetry); on a lattice disordered by 0.2 d the corrected one
+    stays exact (1e-9), the others do not (off by more than 1 %)."""
+    import dataclasses
+
+    from sim.config import SolverConfig
+
+    names = next(f for f in dataclasses.fields(SolverConfig) if f.name == "gradient").metadata["choices"]
+    assert set(ops.GRADIENTS) == set(names)
+    d, re = 0.01, 2.1
+    wk = weight_code("wendland")
+    n0 = reference_values(d, re, wk)[0]
+    G = np.array([200.0, -900.0])
+    rng = np.random.default_rng(5)
+    for shake in (0.0, 0.2):
+        pos, inner = _interior_lattice(d, re=re)
+        pos = pos + rng.uniform(-shake, shake, pos.shape) * d
+        kind = np.zeros(len(pos), np.int8)
+        start, idx = build_neighbours(pos, re * d)
+        p = 3000.0 + pos @ G
+        for name, model in ops.GRADIENTS.items():
+            g = model(p=p, pos=pos, kind=kind, start=start, idx=idx, re=re * d, wk=wk, n0=n0,
+                      rows=np.ones(len(pos), np.bool_), mirror=True, rho=1000.0, g=(0.0, -9.81), band=50.0)
+            err = np.abs(g[inner] - G).max() / np.abs(G).max()
+            print(f"{name} gradient, disorder {shake} d: largest error {err:.2e} of |G|")
+            if shake == 0.0:
+                assert err < 0.02
+            elif name == "corrected":
+                assert err < 1e-9
+            else:
+                assert err > 0.01

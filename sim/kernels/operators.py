@@ -612,6 +612,34 @@ def pair_repulsion(pos, vel, kind, start, idx, dist, coef, dt, rows, kick):
     return newpos, newvel, hits.sum()
 
 
+# ---------------------------------------------------------------------------- gradient models
+# The pressure gradient of the correction step, chosen by name (:data:`GRADIENTS`, as the PPE
+# sources are in :data:`sim.kernels.ppe.SOURCES`). Each takes the same keywords and ignores
+# those it does not need: ``p`` (walls included), ``pos``, ``kind``, ``start``, ``idx`` (at least
+# the pairs within ``re``), ``re``, ``wk``, ``n0`` (the solver weight's reference density),
+# ``rows``, ``mirror``, ``rho``, ``g`` (gravity vector) and ``band`` (Pa, :func:`corrected_gradient`).
+
+
+def gradient_standard(*, p, pos, kind, start, idx, re, wk, n0, rows, **_):
+    """Gradient (2) with the minimum-pressure shift (Koshizuka and Oka 1996), :func:`pressure_gradient`."""
+    phat = min_pressure(p, pos, kind, start, idx, re, rows)
+    return pressure_gradient(p, phat, pos, kind, start, idx, re, wk, 2 / n0, rows, False)
+
+
+def gradient_cmps(*, p, pos, kind, start, idx, re, wk, n0, rows, **_):
+    """The antisymmetric fluid-pair form (after Khayyer and Gotoh 2008), :func:`pressure_gradient`."""
+    phat = min_pressure(p, pos, kind, start, idx, re, rows)
+    return pressure_gradient(p, phat, pos, kind, start, idx, re, wk, 2 / n0, rows, True)
+
+
+def gradient_corrected(*, p, pos, kind, start, idx, re, wk, rows, mirror, rho, g, band, **_):
+    """The renormalised gradient, exact for linear fields (:func:`corrected_gradient`)."""
+    return corrected_gradient(p, pos, kind, start, idx, re, wk, rows, mirror, rho, g[0], g[1], band)
+
+
+GRADIENTS = {"standard": gradient_standard, "corrected": gradient_corrected, "cmps": gradient_cmps}
+
+
 # ---------------------------------------------------------------------------- per-particle updates
 # Serial loops over the particles that replace chains of numpy operations with
 # fancy indexing in the scheme (each of those copies and costs ~0.1 ms at 15k
