@@ -30,6 +30,29 @@ def test_neighbours_equal_brute_force():
         assert set(idx[start[i]:start[i + 1]]) == want
 
 
+def test_parallel_neighbour_build_equals_the_serial_one_pair_for_pair():
+    """Above SERIAL_MAX_ROWS active rows the list is built by the parallel passes (the fill writes every
+    candidate and advances past neighbours only); it must hold the rows of the serial build in the same
+    order (the sums over it then match to the bit), with inactive rows empty."""
+    from sim.kernels import neighbours as nbm
+
+    rng = np.random.default_rng(11)
+    pos = rng.random((6000, 2)) * [1.0, 0.6]
+    active = rng.random(6000) < 0.9
+    assert active.sum() >= nbm.SERIAL_MAX_ROWS
+    r = 0.03
+    start, idx = build_neighbours(pos, r, active)
+    h, x0, y0, nx, ny = nbm._grid(pos, r)
+    cell, cell_start, order = nbm._bin(pos, h, x0, y0, nx, ny)
+    s_start, s_idx = nbm._count_fill_serial(pos, pos[order], order, cell, cell_start, ny, nx, r * r,
+                                            np.flatnonzero(active))
+    assert np.array_equal(start, s_start) and np.array_equal(idx, s_idx)
+    assert np.all(np.diff(start)[~active] == 0) and len(idx) > 20 * active.sum()
+    d2 = ((pos[:50, None, :] - pos[None, :, :]) ** 2).sum(-1)
+    for i in np.flatnonzero(active[:50]):
+        assert set(idx[start[i]:start[i + 1]]) == set(np.nonzero(d2[i] <= r * r)[0]) - {i}
+
+
 @pytest.mark.parametrize("re", [2.1, 4.0])
 def test_n0_and_lambda_on_the_lattice(re):
     d = 0.01

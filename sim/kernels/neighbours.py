@@ -80,6 +80,28 @@ def _scan_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, k):
     return k - k0
 
 
+@njit(**JIT)
+def _fill_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, k, end, spare):
+    """:func:`_scan_row` writing every candidate and advancing only past a neighbour: no branch to
+    mispredict (a third of the candidates are neighbours, in no pattern; the branchy form took 3.5
+    times as long). A write past the row's last neighbour goes to ``idx[spare]``, which no row owns."""
+    xi = pos[i, 0]
+    yi = pos[i, 1]
+    c = cell[i]
+    cx = c // ny
+    cy = c - cx * ny
+    for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
+        for ay in range(max(cy - 1, 0), min(cy + 2, ny)):
+            b = ax * ny + ay
+            for s in range(cell_start[b], cell_start[b + 1]):
+                dx = spos[s, 0] - xi
+                dy = spos[s, 1] - yi
+                j = order[s]
+                idx[k if k < end else spare] = j
+                if dx * dx + dy * dy <= r2 and j != i:
+                    k += 1
+
+
 @njit(**JIT_PARALLEL)
 def _count(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt):
     none = np.zeros(0, np.int64)
@@ -89,9 +111,11 @@ def _count(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt):
 
 @njit(**JIT_PARALLEL)
 def _fill(pos, spos, order, cell, cell_start, ny, nx, r2, active, start, idx):
+    """Rows of the active particles into ``idx``, whose last element is the spare of :func:`_fill_row`."""
+    spare = idx.shape[0] - 1
     for i in prange(pos.shape[0]):
         if active[i]:
-            _scan_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, start[i])
+            _fill_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, start[i], start[i + 1], spare)
 
 
 @njit(**JIT)
@@ -205,9 +229,9 @@ def build_neighbours(pos: np.ndarray, r_cut: float, active: np.ndarray | None = 
     _count(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt)
     start = np.zeros(N + 1, np.int64)
     np.cumsum(cnt, out=start[1:])
-    idx = np.empty(start[-1], np.int64)
+    idx = np.empty(start[-1] + 1, np.int64)
     _fill(pos, spos, order, cell, cell_start, ny, nx, r2, active, start, idx)
-    return start, idx
+    return start, idx[:-1]
 
 
 @njit(**JIT_PARALLEL)

@@ -502,8 +502,9 @@ def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str, 
     M = A.shape[0]
     if M == 0:
         return SolveResult(np.zeros(0), 0, True, 0.0)
-    bnorm = float(np.linalg.norm(b))
-    if bnorm == 0.0:
+    # not np.linalg.norm: a BLAS call, whose threads took 3-14 ms to wake for a 15k vector on a loaded
+    # machine (the whole two-level solve takes about 10); the scipy paths below need the norm itself
+    if not np.any(b):
         return SolveResult(np.zeros(M), 0, True, 0.0)
     if preconditioner == "auto":
         if pos is not None and d is not None:
@@ -522,6 +523,7 @@ def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str, 
         if out is not None:
             x, iters, res, conv = out
             return SolveResult(x, int(iters), bool(conv) or res <= tol, float(res))
+    bnorm = float(np.linalg.norm(b))
     if preconditioner == "jacobi":
         s = 1.0 / np.sqrt(diag)
         As = A.copy()
