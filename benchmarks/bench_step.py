@@ -15,7 +15,7 @@ importing ``sim`` from this checkout and one from ``DIR``, taking turns
 block by block, so that the load of a shared machine falls on both alike;
 the ratio of their best totals is printed with the load average.
 
-Usage: ``python benchmarks/bench_step.py RUN [--base DIR] [--steps 20] [--repeat 5]``
+Usage: ``python benchmarks/bench_step.py RUN [--base DIR] [--steps 20] [--repeat 5] [--env NAME=VALUE]``
 (about 2 s a block at the paper preset on 2 cores; ``--repeat 5`` with
 ``--base`` takes a minute once both checkouts' kernels are compiled).
 """
@@ -87,8 +87,8 @@ def worker(run: Path) -> None:
         print(json.dumps(_block(state0, cfg, int(line))), flush=True)
 
 
-def _spawn(root: Path, run: Path):
-    env = dict(os.environ, PYTHONPATH=str(root))
+def _spawn(root: Path, run: Path, extra_env: dict):
+    env = dict(os.environ, PYTHONPATH=str(root), **extra_env)
     p = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), str(run), "--worker"], cwd=root,
                          env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1)
     hello = json.loads(p.stdout.readline())
@@ -120,6 +120,8 @@ def main(argv=None) -> int:
     ap.add_argument("--base", type=Path, help="another checkout to compare with, block by block")
     ap.add_argument("--steps", type=int, default=20, help="steps per timed block")
     ap.add_argument("--repeat", type=int, default=5, help="timed blocks per checkout (the best counts)")
+    ap.add_argument("--env", action="append", default=[], metavar="NAME=VALUE",
+                    help="environment of both workers (e.g. OPENBLAS_NUM_THREADS=1)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     run = args.run.resolve()
@@ -134,7 +136,7 @@ def main(argv=None) -> int:
     load0 = os.getloadavg()
     procs = {}
     for name, root in roots.items():
-        procs[name], hello = _spawn(root, run)
+        procs[name], hello = _spawn(root, run, dict(e.split("=", 1) for e in args.env))
         print(f"{name}: sim from {hello['sim']}, {hello['N']} particles, {hello['frame']} (t = {hello['t']:.3f} s)")
     best = {}
     for _ in range(args.repeat):

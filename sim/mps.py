@@ -351,11 +351,12 @@ class MPSScheme:
             u_star, r_star = self._explicit(state, lists, dt, info)
         with _clock(info, "neighbours"):
             lists = self._refresh_lists(lists, r_star, state, info)
+            pairs = self._pairs_at(r_star, lists, dt)
         with _clock(info, "assemble"):
-            system = self._pressure_system(state, lists, u_star, r_star, dt, h)
-        p, p_solved, urows = self._solve(state, lists, system, r_star, info)
+            system = self._pressure_system(state, pairs, u_star, r_star, dt, h)
+        p, p_solved, urows = self._solve(state, pairs, system, r_star, info)
         with _clock(info, "correct"):
-            self._correct(state, lists, system, p, p_solved, urows, u_star, r_star, dt, info)
+            self._correct(state, lists, pairs, system, p, p_solved, urows, u_star, r_star, dt, info)
         with _clock(info, "classify"):
             lists = self._refresh_lists(lists, state.pos, state, info)
             self._lists = lists
@@ -398,6 +399,20 @@ class MPSScheme:
         info["rebuilds"] += 1
         return NeighbourLists(wide=wide, near=near, pos=pos.copy(), skin=skin, ids=state.id.copy())
 
+    def _pairs_at(self, r_star: np.ndarray, lists: NeighbourLists, dt: float) -> tuple:
+        """The pairs of ``lists.wide`` within ``max(re_n, re_lap) d`` at ``r*``, in its order (CSR).
+
+        The kernels at ``r*`` (density and source, matrix, wall pressure,
+        gradient) loop over these instead of the lists with their skin, whose
+        outer ring (a third of the pairs at 2.1 d: the lattice's 8 at sqrt(5)
+        d) adds nothing to any sum: their sums are the same to the bit, at
+        about two thirds of the pairs and with a branch that rarely
+        mispredicts. The radius reaches ``g dt^2`` (and a rounding margin)
+        farther, for the walls of the falling frame (:meth:`_pressure_system`).
+        """
+        reach = self._re_max * (1.0 + 1e-9) + self.cfg.g * dt * dt
+        return restrict_neighbours(r_star, lists.wide[0], lists.wide[1], reach)
+
     # ------------------------------------------------------------------ 2-3. explicit part and collisions
     def _explicit(self, state: ParticleState, lists: NeighbourLists, dt: float, info: dict):
         """``u*`` and ``r*`` of the fluid: viscosity, gravity, surface tension, turbulence, then collisions."""
@@ -426,9 +441,11 @@ class MPSScheme:
         return u_star, r_star
 
     # ------------------------------------------------------------------ 4. the pressure system
-    def _pressure_system(self, state: ParticleState, lists: NeighbourLists, u_star, r_star, dt: float,
+    def _pressure_system(self, state: ParticleState, pairs: tuple, u_star, r_star, dt: float,
                          h: float) -> PressureSystem:
         """``n*``, the Dirichlet set and the source at ``r*`` (the matrix follows in :meth:`_solve`).
+
+        ``pairs``: the pairs at ``r*`` (:meth:`_pairs_at`).
 
         The density term of the source relaxes the density error over the
         stable step ``h``, whatever step is taken: at rest its share of the
@@ -439,7 +456,7 @@ class MPSScheme:
         """
         cfg = self.cfg
         kind = state.kind
-        near = lists.near
+        near = pairs
         mirror = cfg.wall_pressure == "mirror"
         if mirror:
             # walls seen from the frame that falls with gravity over the step: the
@@ -467,7 +484,7 @@ class MPSScheme:
                               mirror=mirror, g=(0.0, -cfg.g))
 
     # ------------------------------------------------------------------ 5. the solve
-    def _solve(self, state: ParticleState, lists: NeighbourLists, system: PressureSystem, r_star, info: dict):
+    def _solve(self, state: ParticleState, pairs: tuple, system: PressureSystem, r_star, info: dict):
         """The matrix and the CG solve; returns ``p`` (clipped), the unknowns' solution and their rows.
 
         With mirror walls the wall pressures of the previous step enter the
@@ -476,7 +493,7 @@ class MPSScheme:
         """
         cfg = self.cfg
         kind = state.kind
-        wide = lists.wide
+        wide = pairs
         p_known = state.p
         passes = 1
         if system.mirror and not np.any(state.p[kind == FLUID]):
@@ -507,12 +524,16 @@ class MPSScheme:
         return p, res.x, urows
 
     # ------------------------------------------------------------------ 6. the correction
-    def _correct(self, state: ParticleState, lists: NeighbourLists, system: PressureSystem, p, p_solved, urows,
-                 u_star, r_star, dt: float, info: dict) -> None:
-        """Gradient, ``u^{n+1}``, ``r^{n+1}``, pair repulsion; writes them, ``p``, ``p_ppe``, ``t``, ``step``."""
+    def _correct(self, state: ParticleState, lists: NeighbourLists, pairs: tuple, system: PressureSystem, p,
+                 p_solved, urows, u_star, r_star, dt: float, info: dict) -> None:
+        """Gradient, ``u^{n+1}``, ``r^{n+1}``, pair repulsion; writes them, ``p``, ``p_ppe``, ``t``, ``step``.
+
+        The wall pressure and the gradient loop over ``pairs`` (at ``r*``, :meth:`_pairs_at`), the
+        repulsion at ``r^{n+1}`` over ``lists.near``.
+        """
         cfg = self.cfg
         kind = state.kind
-        near = lists.near
+        near = pairs
         fluid = kind == FLUID
         re_n = cfg.re_n * cfg.d
         if system.mirror:
@@ -526,8 +547,8 @@ class MPSScheme:
         # fluid: u* - dt/rho grad p; walls and dummies: their prescribed motion
         vel1, pos1 = ops.pressure_update(u_star, r_star, grad, state.vel, state.pos, kind, -(dt / cfg.rho), dt)
         if cfg.repulsion_dist > 0:     # fluid rows only: the walls keep their motion
-            pos1, vel1, hits = ops.pair_repulsion(pos1, vel1, kind, near[0], near[1], cfg.repulsion_dist * cfg.d,
-                                                  cfg.repulsion, dt, fluid, True)
+            pos1, vel1, hits = ops.pair_repulsion(pos1, vel1, kind, lists.near[0], lists.near[1],
+                                                  cfg.repulsion_dist * cfg.d, cfg.repulsion, dt, fluid, True)
             info["repulsions"] = int(hits)
         state.pos = pos1
         state.vel = vel1

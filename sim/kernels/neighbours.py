@@ -250,15 +250,19 @@ def _sub_count(pos, start, idx, r2, cnt):
 
 @njit(**JIT_PARALLEL)
 def _sub_fill(pos, start, idx, r2, sub_start, sub_idx):
+    """Rows of :func:`restrict_neighbours` into ``sub_idx``, whose last element is a spare that no row
+    owns: every pair is written and the place advances past the kept ones only (as :func:`_fill_row`)."""
     N = start.shape[0] - 1
+    spare = sub_idx.shape[0] - 1
     for i in prange(N):
         k = sub_start[i]
+        end = sub_start[i + 1]
         for s in range(start[i], start[i + 1]):
             j = idx[s]
             dx = pos[j, 0] - pos[i, 0]
             dy = pos[j, 1] - pos[i, 1]
+            sub_idx[k if k < end else spare] = j
             if dx * dx + dy * dy <= r2:
-                sub_idx[k] = j
                 k += 1
 
 
@@ -268,7 +272,8 @@ def restrict_neighbours(pos: np.ndarray, start: np.ndarray, idx: np.ndarray, r_c
     Cheaper than a new cell search when a list for a larger radius exists
     (for example the Laplacian list restricted to the gradient radius). Exact
     provided the existing list was built at a radius ``>= r_cut`` for the same
-    ``pos``.
+    ``pos``. Each row keeps the order of the existing list, so a sum over the
+    pairs within ``r_cut`` is the same over either.
     """
     N = len(start) - 1
     cnt = np.empty(N, np.int64)
@@ -276,9 +281,9 @@ def restrict_neighbours(pos: np.ndarray, start: np.ndarray, idx: np.ndarray, r_c
     _sub_count(pos, start, idx, r2, cnt)
     sub_start = np.zeros(N + 1, np.int64)
     np.cumsum(cnt, out=sub_start[1:])
-    sub_idx = np.empty(sub_start[-1], np.int64)
+    sub_idx = np.empty(sub_start[-1] + 1, np.int64)
     _sub_fill(pos, start, idx, r2, sub_start, sub_idx)
-    return sub_start, sub_idx
+    return sub_start, sub_idx[:-1]
 
 
 @njit(**JIT)

@@ -100,6 +100,7 @@ SOURCES = {"standard": source_standard, "mixed": source_mixed, "higher_order": s
 
 @njit(**JIT_PARALLEL)
 def _row_counts(pos, kind, unk, urows, start, idx, re):
+    """Entries of each row: the diagonal and the unknown neighbours within ``re`` (the test of :func:`_row_fill`)."""
     M = urows.shape[0]
     cnt = np.empty(M, np.int64)
     for m in prange(M):
@@ -110,7 +111,7 @@ def _row_counts(pos, kind, unk, urows, start, idx, re):
             if unk[j] >= 0:
                 dx = pos[j, 0] - pos[i, 0]
                 dy = pos[j, 1] - pos[i, 1]
-                if dx * dx + dy * dy <= re * re:
+                if np.sqrt(dx * dx + dy * dy) <= re:
                     c += 1
         cnt[m] = c
     return cnt
@@ -119,10 +120,20 @@ def _row_counts(pos, kind, unk, urows, start, idx, re):
 @njit(**JIT_PARALLEL)
 def _row_fill(pos, kind, unk, urows, start, idx, re, wk, shift, mirror, rho, gx, gy, pold,
               indptr, indices, data, diag, ghost):
+    """The rows of :func:`assemble_ppe`; ``indices`` and ``data`` end in a spare element that no row owns.
+
+    Every fluid or wall neighbour is written at the row's next free place
+    (or the spare, once the row is full) and the place advances only past an
+    unknown within ``re``: no branch to mispredict on the many pairs of the
+    list's skin (the weight is 0 beyond ``re``, so adding it to the diagonal
+    changes nothing).
+    """
     M = urows.shape[0]
+    spare = indices.shape[0] - 1
     for m in prange(M):
         i = urows[m]
         p = indptr[m] + 1
+        end = indptr[m + 1]
         s = 0.0
         gsum = 0.0
         for k in range(start[i], start[i + 1]):
@@ -144,13 +155,13 @@ def _row_fill(pos, kind, unk, urows, start, idx, re, wk, shift, mirror, rho, gx,
             dx = pos[j, 0] - pos[i, 0]
             dy = pos[j, 1] - pos[i, 1]
             r = np.sqrt(dx * dx + dy * dy)
-            if r <= re:
-                w = weight(r, re, wk)
-                s += w
-                if unk[j] >= 0:
-                    indices[p] = unk[j]
-                    data[p] = -w
-                    p += 1
+            w = weight(r, re, wk)       # 0 beyond re
+            s += w
+            q = p if p < end else spare
+            indices[q] = unk[j]
+            data[q] = -w
+            if r <= re and unk[j] >= 0:
+                p += 1
         indices[indptr[m]] = m
         data[indptr[m]] = s + shift
         diag[m] = s + shift
@@ -204,14 +215,14 @@ def assemble_ppe(pos, kind, unknown, start, idx, re, wk, shift, *, mirror=False,
     cnt = _row_counts(pos, kind, unk, urows, start, idx, re)
     indptr = np.zeros(len(urows) + 1, np.int64)
     np.cumsum(cnt, out=indptr[1:])
-    indices = np.empty(indptr[-1], np.int64)
-    data = np.empty(indptr[-1])
+    indices = np.empty(indptr[-1] + 1, np.int64)      # + the spare of _row_fill
+    data = np.empty(indptr[-1] + 1)
     diag = np.empty(len(urows))
     ghost = np.empty(len(urows))
     pold = np.zeros(len(pos)) if p_old is None else np.ascontiguousarray(p_old, dtype=np.float64)
     _row_fill(pos, kind, unk, urows, start, idx, re, wk, float(shift), bool(mirror), float(rho),
               float(g[0]), float(g[1]), pold, indptr, indices, data, diag, ghost)
-    A = sp.csr_matrix((data, indices, indptr), shape=(len(urows), len(urows)))
+    A = sp.csr_matrix((data[:-1], indices[:-1], indptr), shape=(len(urows), len(urows)))
     return A, urows, diag, ghost
 
 
