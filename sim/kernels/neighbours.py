@@ -135,11 +135,12 @@ def _count_fill_serial(pos, spos, order, cell, cell_start, ny, nx, r2, rows):
     return start, idx
 
 
-@njit(**JIT_PARALLEL)
+@njit(**JIT)
 def _gather_pos(pos, order):
+    """``pos[order]`` (serial: 0.03 ms for the paper preset, less than a parallel region's start)."""
     N = order.shape[0]
     out = np.empty((N, 2))
-    for s in prange(N):
+    for s in range(N):
         out[s, 0] = pos[order[s], 0]
         out[s, 1] = pos[order[s], 1]
     return out

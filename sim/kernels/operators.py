@@ -88,6 +88,10 @@ def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, w
     lap = np.zeros((N, 2))
     with_div = vel.shape[0] == N
     with_lap = u.shape[0] == N
+    # pairs beyond both radii (with a margin over the rounding of the square root) are left before
+    # the square root: the skin of a list holds a third of its pairs (changes no sum)
+    reach = max(re, re_lap) if with_lap else re
+    out2 = reach * reach * (1.0 + 1e-9)
     for i in prange(N):
         row = rows[i]
         lrow = with_lap and lap_rows[i]
@@ -108,6 +112,8 @@ def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, w
             dx = pos[j, 0] - xi
             dy = pos[j, 1] - yi
             r2 = dx * dx + dy * dy
+            if r2 > out2:
+                continue
             r = np.sqrt(r2)
             if row and r <= re:
                 w = weight(r, re, wk)
@@ -360,17 +366,21 @@ def pressure_gradient(p, phat, pos, kind, start, idx, re, wk, coef, rows, cmps):
     return out
 
 
-@njit(**JIT_PARALLEL)
+@njit(**JIT)
 def wall_pressure(p, pos, kind, start, idx, re, wk, rho, gx, gy, rows):
     """Pressure of wall rows extrapolated from their fluid neighbours (``mirror`` walls).
 
     ``p_w = sum_f w_wf (p_f + rho g . (r_w - r_f)) / sum_f w_wf`` (Adami, Hu
     and Adams 2012), at least 0 (a wall above the free surface holds air);
     0 for a wall with no fluid neighbour within ``re``.
+
+    Serial: the walls' rows are a tenth of the paper preset's and take
+    0.07 ms on one thread, while a parallel region waits for a worker that
+    the scheduler of a loaded machine has set aside (measured 2.4 ms there).
     """
     N = pos.shape[0]
     out = p.copy()
-    for i in prange(N):
+    for i in range(N):
         if not rows[i]:
             continue
         s = 0.0

@@ -301,6 +301,7 @@ def strain_rate(u, pos, start, idx, re, wk, coef, rows):
     """
     N = pos.shape[0]
     out = np.zeros(N)
+    out2 = re * re * (1.0 + 1e-9)     # beyond re with a margin over the square root's rounding
     for i in prange(N):
         if not rows[i]:
             continue
@@ -312,7 +313,7 @@ def strain_rate(u, pos, start, idx, re, wk, coef, rows):
             dx = pos[j, 0] - xi
             dy = pos[j, 1] - yi
             r2 = dx * dx + dy * dy
-            if r2 <= 0.0:
+            if r2 <= 0.0 or r2 > out2:
                 continue
             r = math.sqrt(r2)
             if r <= re:
@@ -341,6 +342,7 @@ def eddy_laplacian(u, pos, start, idx, re, wk, coef, nut, rows):
     """
     N = pos.shape[0]
     out = np.zeros((N, 2))
+    out2 = re * re * (1.0 + 1e-9)     # beyond re with a margin over the square root's rounding
     for i in prange(N):
         if not rows[i]:
             continue
@@ -352,7 +354,10 @@ def eddy_laplacian(u, pos, start, idx, re, wk, coef, nut, rows):
             j = idx[k]
             dx = pos[j, 0] - xi
             dy = pos[j, 1] - yi
-            r = math.sqrt(dx * dx + dy * dy)
+            r2 = dx * dx + dy * dy
+            if r2 > out2:
+                continue
+            r = math.sqrt(r2)
             if r <= re:
                 w = weight(r, re, wk) * 0.5 * (nut[i] + nut[j])
                 ax += (u[j, 0] - u[i, 0]) * w
