@@ -15,10 +15,16 @@ step was split into parts, and every change of the step since has kept them.
   from the options' registered choices, so a new choice without a reference
   fails here until ``make_refs.py`` is rerun.
 
-Tolerance: each float field within ``1e-12 max|ref|`` of the reference (a
-step that keeps the order of every sum reproduces it to the bit; a change
-that only reorders sums stays within it over these few steps), integer
-fields (kinds, ids, labels) and the step count exactly. A coefficient of one
+Tolerance: each float field within ``1e-12 max|ref|`` of the reference,
+integer fields (kinds, ids, labels) and the step count exactly. A step that
+keeps the order of every sum reproduces the references to the bit (every
+change since they were written has). The tolerance sits at the rounding
+level: reversing the order of every neighbour row (each sum reordered, no
+formula changed) kept the three coarse runs and 36 combinations within it,
+and moved the five others, those with the density-only source (whose
+``rho / dt^2`` amplifies the rounding of ``n*``), by 1.2e-12 to 1.9e-12 of
+their largest value; a change that reorders sums must be argued
+rounding-only before its references are rewritten. A coefficient of one
 kernel changed by 1e-9 (the Wendland weight's ``1 + 4 q`` to ``1 +
 4.000000004 q``) failed 26 of the 45 checks: the three coarse runs (their
 positions moved by 2e-11 m in the dam break and 8e-11 m in the falling
