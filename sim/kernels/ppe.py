@@ -383,14 +383,13 @@ def _band_solve(L, bw, y):
 def _matvec_dot(indptr, indices, data, x, out):
     """``out = A x`` and ``x . out`` (CSR)."""
     M = indptr.shape[0] - 1
-    for m in range(M):
+    s = 0.0
+    for m in range(M):      # the dot in the same loop, in the same order: one pass over the vectors
         a = 0.0
         for k in range(indptr[m], indptr[m + 1]):
             a += data[k] * x[indices[k]]
         out[m] = a
-    s = 0.0
-    for m in range(M):
-        s += x[m] * out[m]
+        s += x[m] * a
     return s
 
 
@@ -441,14 +440,24 @@ def _pcg_two_level(indptr, indices, data, diag, b, x0, lab, L, bw, tol, maxiter)
         pq = _matvec_dot(indptr, indices, data, p, q)
         alpha = rz / pq
         rr = 0.0
+        yc[:] = 0.0
         for m in range(M):
+            # the update and the preconditioner's restriction P^T r in one pass (the sums of
+            # _precondition, in its order)
             x[m] += alpha * p[m]
-            r[m] -= alpha * q[m]
-            rr += r[m] * r[m]
+            rm = r[m] - alpha * q[m]
+            r[m] = rm
+            rr += rm * rm
+            yc[lab[m]] += rm
         it += 1
         if rr <= stop2:
             break
-        rz_new = _precondition(r, dinv, lab, L, bw, yc, z)
+        _band_solve(L, bw, yc)
+        rz_new = 0.0
+        for m in range(M):
+            zm = dinv[m] * r[m] + yc[lab[m]]
+            z[m] = zm
+            rz_new += r[m] * zm
         beta = rz_new / rz
         rz = rz_new
         for m in range(M):
