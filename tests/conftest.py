@@ -32,6 +32,9 @@ REGRESSION_RUNS = {
     # the default turbulence intensity (synthetic eddies, SPS viscosity) and surface tension
     "falling_water": ("falling_water", FALLING_WATER_COARSE, 30),
     "falling_water_tu0": ("falling_water", FALLING_WATER_COARSE + ["Tu=0"], 30),
+    # d = 5 mm: 4,600 particles, above the scheme's PARALLEL_MIN_PARTICLES and the lists' SERIAL_MAX_ROWS,
+    # so the kernels run on every thread and the lists are built by the parallel passes
+    "dam_break_parallel": ("dam_break", ["d=0.005", "a=0.2", "output_dt=0.002"], 6),
 }
 
 #: the tiny case of the combinations: a dam break of 6 x 12 particles (d = 1 cm), 8 steps

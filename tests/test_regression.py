@@ -6,9 +6,12 @@ step was split into parts, and every change of the step since has kept them.
 
 * Through the time loop (:func:`sim.simulation.run`, its output landing and
   the neighbour lists dropped at each checkpoint): a 20-step dam break
-  (a = 20 cm, d = 2 cm, 592 particles) and 30 steps of the coarse falling
+  (a = 20 cm, d = 2 cm, 592 particles), 30 steps of the coarse falling
   water (d = 2 cm, 626 particles) at the default Tu (synthetic eddies, SPS
-  viscosity, surface tension) and at Tu = 0.
+  viscosity, surface tension) and at Tu = 0, and 6 steps of a dam break at
+  d = 5 mm (4,672 particles: the kernels on every thread, the lists built
+  by the parallel passes; its reference was written by the solver of the
+  commit before the split, as the others).
 * The scheme alone on a dam break of 6 x 12 particles, 8 steps, for every
   PPE source x weight x gradient x wall pressure (36) and every other
   preconditioner with the default physics (5): the combinations are read
@@ -26,7 +29,7 @@ and moved the five others, those with the density-only source (whose
 their largest value; a change that reorders sums must be argued
 rounding-only before its references are rewritten. A coefficient of one
 kernel changed by 1e-9 (the Wendland weight's ``1 + 4 q`` to ``1 +
-4.000000004 q``) failed 26 of the 45 checks: the three coarse runs (their
+4.000000004 q``) failed 26 of the 45 checks then (before the d = 5 mm run was added): the three coarse runs (their
 positions moved by 2e-11 m in the dam break and 8e-11 m in the falling
 water, 25 and 100 times the tolerance) and every combination with the
 Wendland weight (positions by 1.6e-12 to 1.3e-9 m against 1.2e-13 m); the
