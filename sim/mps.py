@@ -404,10 +404,10 @@ class MPSScheme:
 
         The kernels at ``r*`` (density and source, matrix, wall pressure,
         gradient) loop over these instead of the lists with their skin, whose
-        outer ring (a third of the pairs at 2.1 d: the lattice's 8 at sqrt(5)
-        d) adds nothing to any sum: their sums are the same to the bit, at
-        about two thirds of the pairs and with a branch that rarely
-        mispredicts. The radius reaches ``g dt^2`` (and a rounding margin)
+        outer ring (on a lattice the 8 pairs at sqrt(5) d of 20 within 2.35 d;
+        in the paper-preset flow 267k pairs against 210k) adds nothing to any
+        sum: their sums are the same to the bit, over fewer pairs and with a
+        branch that rarely mispredicts. The radius reaches ``g dt^2`` (and a rounding margin)
         farther, for the walls of the falling frame (:meth:`_pressure_system`).
         """
         reach = self._re_max * (1.0 + 1e-9) + self.cfg.g * dt * dt

@@ -89,7 +89,7 @@ def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, w
     with_div = vel.shape[0] == N
     with_lap = u.shape[0] == N
     # pairs beyond both radii (with a margin over the rounding of the square root) are left before
-    # the square root: the skin of a list holds a third of its pairs (changes no sum)
+    # the square root: the skin of a list holds a fifth to two fifths of its pairs (changes no sum)
     reach = max(re, re_lap) if with_lap else re
     out2 = reach * reach * (1.0 + 1e-9)
     for i in prange(N):
