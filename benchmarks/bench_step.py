@@ -16,8 +16,9 @@ block by block, so that the load of a shared machine falls on both alike;
 the ratio of their best totals is printed with the load average.
 
 Usage: ``python benchmarks/bench_step.py RUN [--base DIR] [--steps 20] [--repeat 5] [--env NAME=VALUE]``
-(about 2 s a block at the paper preset on 2 cores; ``--repeat 5`` with
-``--base`` takes a minute once both checkouts' kernels are compiled).
+(a block of 20 paper-preset steps takes about a second on 2 cores;
+``--repeat 12`` with ``--base`` about 35 s once both checkouts' kernels are
+compiled).
 """
 
 from __future__ import annotations

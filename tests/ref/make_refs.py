@@ -1,9 +1,11 @@
 """Write the references of the regression tier (``tests/test_regression.py``).
 
-Usage: ``PYTHONPATH=. python tests/ref/make_refs.py`` (about 10 s once the
-kernels are compiled). It reruns the coarse runs of ``tests/conftest.py``
-(:data:`REGRESSION_RUNS`: a 20-step dam break, 30 steps of falling water at
-the default Tu and at Tu = 0) and the tiny dam break of every solver option
+Usage: ``PYTHONPATH=. python tests/ref/make_refs.py [NAME ...]`` (about 5 s
+once the kernels are compiled; names of :data:`REGRESSION_RUNS` or
+``combinations``, default all). It reruns the coarse runs of
+``tests/conftest.py`` (:data:`REGRESSION_RUNS`: a 20-step dam break, 30 steps
+of falling water at the default Tu and at Tu = 0, 6 steps of a
+4,672-particle dam break) and the tiny dam break of every solver option
 combination, and writes their end states to ``tests/ref/regression_*.npz``.
 
 Regenerate only for a change whose effect on the results is understood and
