@@ -80,6 +80,28 @@ def _scan_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, k):
     return k - k0
 
 
+@njit(**JIT)
+def _fill_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, k, end, spare):
+    """:func:`_scan_row` writing every candidate and advancing only past a neighbour: no branch to
+    mispredict (a third of the candidates are neighbours, in no pattern; the branchy form took 3.5
+    times as long). A write past the row's last neighbour goes to ``idx[spare]``, which no row owns."""
+    xi = pos[i, 0]
+    yi = pos[i, 1]
+    c = cell[i]
+    cx = c // ny
+    cy = c - cx * ny
+    for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
+        for ay in range(max(cy - 1, 0), min(cy + 2, ny)):
+            b = ax * ny + ay
+            for s in range(cell_start[b], cell_start[b + 1]):
+                dx = spos[s, 0] - xi
+                dy = spos[s, 1] - yi
+                j = order[s]
+                idx[k if k < end else spare] = j
+                if dx * dx + dy * dy <= r2 and j != i:
+                    k += 1
+
+
 @njit(**JIT_PARALLEL)
 def _count(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt):
     none = np.zeros(0, np.int64)
@@ -89,9 +111,11 @@ def _count(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt):
 
 @njit(**JIT_PARALLEL)
 def _fill(pos, spos, order, cell, cell_start, ny, nx, r2, active, start, idx):
+    """Rows of the active particles into ``idx``, whose last element is the spare of :func:`_fill_row`."""
+    spare = idx.shape[0] - 1
     for i in prange(pos.shape[0]):
         if active[i]:
-            _scan_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, start[i])
+            _fill_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, start[i], start[i + 1], spare)
 
 
 @njit(**JIT)
@@ -111,11 +135,12 @@ def _count_fill_serial(pos, spos, order, cell, cell_start, ny, nx, r2, rows):
     return start, idx
 
 
-@njit(**JIT_PARALLEL)
+@njit(**JIT)
 def _gather_pos(pos, order):
+    """``pos[order]`` (serial: 0.03 ms for the paper preset, less than a parallel region's start)."""
     N = order.shape[0]
     out = np.empty((N, 2))
-    for s in prange(N):
+    for s in range(N):
         out[s, 0] = pos[order[s], 0]
         out[s, 1] = pos[order[s], 1]
     return out
@@ -205,9 +230,9 @@ def build_neighbours(pos: np.ndarray, r_cut: float, active: np.ndarray | None = 
     _count(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt)
     start = np.zeros(N + 1, np.int64)
     np.cumsum(cnt, out=start[1:])
-    idx = np.empty(start[-1], np.int64)
+    idx = np.empty(start[-1] + 1, np.int64)
     _fill(pos, spos, order, cell, cell_start, ny, nx, r2, active, start, idx)
-    return start, idx
+    return start, idx[:-1]
 
 
 @njit(**JIT_PARALLEL)
@@ -226,15 +251,19 @@ def _sub_count(pos, start, idx, r2, cnt):
 
 @njit(**JIT_PARALLEL)
 def _sub_fill(pos, start, idx, r2, sub_start, sub_idx):
+    """Rows of :func:`restrict_neighbours` into ``sub_idx``, whose last element is a spare that no row
+    owns: every pair is written and the place advances past the kept ones only (as :func:`_fill_row`)."""
     N = start.shape[0] - 1
+    spare = sub_idx.shape[0] - 1
     for i in prange(N):
         k = sub_start[i]
+        end = sub_start[i + 1]
         for s in range(start[i], start[i + 1]):
             j = idx[s]
             dx = pos[j, 0] - pos[i, 0]
             dy = pos[j, 1] - pos[i, 1]
+            sub_idx[k if k < end else spare] = j
             if dx * dx + dy * dy <= r2:
-                sub_idx[k] = j
                 k += 1
 
 
@@ -244,7 +273,8 @@ def restrict_neighbours(pos: np.ndarray, start: np.ndarray, idx: np.ndarray, r_c
     Cheaper than a new cell search when a list for a larger radius exists
     (for example the Laplacian list restricted to the gradient radius). Exact
     provided the existing list was built at a radius ``>= r_cut`` for the same
-    ``pos``.
+    ``pos``. Each row keeps the order of the existing list, so a sum over the
+    pairs within ``r_cut`` is the same over either.
     """
     N = len(start) - 1
     cnt = np.empty(N, np.int64)
@@ -252,9 +282,9 @@ def restrict_neighbours(pos: np.ndarray, start: np.ndarray, idx: np.ndarray, r_c
     _sub_count(pos, start, idx, r2, cnt)
     sub_start = np.zeros(N + 1, np.int64)
     np.cumsum(cnt, out=sub_start[1:])
-    sub_idx = np.empty(sub_start[-1], np.int64)
+    sub_idx = np.empty(sub_start[-1] + 1, np.int64)
     _sub_fill(pos, start, idx, r2, sub_start, sub_idx)
-    return sub_start, sub_idx
+    return sub_start, sub_idx[:-1]
 
 
 @njit(**JIT)

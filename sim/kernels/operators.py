@@ -88,6 +88,10 @@ def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, w
     lap = np.zeros((N, 2))
     with_div = vel.shape[0] == N
     with_lap = u.shape[0] == N
+    # pairs beyond both radii (with a margin over the rounding of the square root) are left before
+    # the square root: the skin of a list holds a fifth to two fifths of its pairs (changes no sum)
+    reach = max(re, re_lap) if with_lap else re
+    out2 = reach * reach * (1.0 + 1e-9)
     for i in prange(N):
         row = rows[i]
         lrow = with_lap and lap_rows[i]
@@ -108,6 +112,8 @@ def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, w
             dx = pos[j, 0] - xi
             dy = pos[j, 1] - yi
             r2 = dx * dx + dy * dy
+            if r2 > out2:
+                continue
             r = np.sqrt(r2)
             if row and r <= re:
                 w = weight(r, re, wk)
@@ -360,17 +366,21 @@ def pressure_gradient(p, phat, pos, kind, start, idx, re, wk, coef, rows, cmps):
     return out
 
 
-@njit(**JIT_PARALLEL)
+@njit(**JIT)
 def wall_pressure(p, pos, kind, start, idx, re, wk, rho, gx, gy, rows):
     """Pressure of wall rows extrapolated from their fluid neighbours (``mirror`` walls).
 
     ``p_w = sum_f w_wf (p_f + rho g . (r_w - r_f)) / sum_f w_wf`` (Adami, Hu
     and Adams 2012), at least 0 (a wall above the free surface holds air);
     0 for a wall with no fluid neighbour within ``re``.
+
+    Serial: the walls' rows are a tenth of the paper preset's and take
+    0.07 ms on one thread, while a parallel region waits for a worker that
+    the scheduler of a loaded machine has set aside (measured 2.4 ms there).
     """
     N = pos.shape[0]
     out = p.copy()
-    for i in prange(N):
+    for i in range(N):
         if not rows[i]:
             continue
         s = 0.0
@@ -610,6 +620,34 @@ def pair_repulsion(pos, vel, kind, start, idx, dist, coef, dt, rows, kick):
             newpos[i, 0] += dt * du[i, 0]
             newpos[i, 1] += dt * du[i, 1]
     return newpos, newvel, hits.sum()
+
+
+# ---------------------------------------------------------------------------- gradient models
+# The pressure gradient of the correction step, chosen by name (:data:`GRADIENTS`, as the PPE
+# sources are in :data:`sim.kernels.ppe.SOURCES`). Each takes the same keywords and ignores
+# those it does not need: ``p`` (walls included), ``pos``, ``kind``, ``start``, ``idx`` (at least
+# the pairs within ``re``), ``re``, ``wk``, ``n0`` (the solver weight's reference density),
+# ``rows``, ``mirror``, ``rho``, ``g`` (gravity vector) and ``band`` (Pa, :func:`corrected_gradient`).
+
+
+def gradient_standard(*, p, pos, kind, start, idx, re, wk, n0, rows, **_):
+    """Gradient (2) with the minimum-pressure shift (Koshizuka and Oka 1996), :func:`pressure_gradient`."""
+    phat = min_pressure(p, pos, kind, start, idx, re, rows)
+    return pressure_gradient(p, phat, pos, kind, start, idx, re, wk, 2 / n0, rows, False)
+
+
+def gradient_cmps(*, p, pos, kind, start, idx, re, wk, n0, rows, **_):
+    """The antisymmetric fluid-pair form (after Khayyer and Gotoh 2008), :func:`pressure_gradient`."""
+    phat = min_pressure(p, pos, kind, start, idx, re, rows)
+    return pressure_gradient(p, phat, pos, kind, start, idx, re, wk, 2 / n0, rows, True)
+
+
+def gradient_corrected(*, p, pos, kind, start, idx, re, wk, rows, mirror, rho, g, band, **_):
+    """The renormalised gradient, exact for linear fields (:func:`corrected_gradient`)."""
+    return corrected_gradient(p, pos, kind, start, idx, re, wk, rows, mirror, rho, g[0], g[1], band)
+
+
+GRADIENTS = {"standard": gradient_standard, "corrected": gradient_corrected, "cmps": gradient_cmps}
 
 
 # ---------------------------------------------------------------------------- per-particle updates

@@ -100,6 +100,7 @@ SOURCES = {"standard": source_standard, "mixed": source_mixed, "higher_order": s
 
 @njit(**JIT_PARALLEL)
 def _row_counts(pos, kind, unk, urows, start, idx, re):
+    """Entries of each row: the diagonal and the unknown neighbours within ``re`` (the test of :func:`_row_fill`)."""
     M = urows.shape[0]
     cnt = np.empty(M, np.int64)
     for m in prange(M):
@@ -110,7 +111,7 @@ def _row_counts(pos, kind, unk, urows, start, idx, re):
             if unk[j] >= 0:
                 dx = pos[j, 0] - pos[i, 0]
                 dy = pos[j, 1] - pos[i, 1]
-                if dx * dx + dy * dy <= re * re:
+                if np.sqrt(dx * dx + dy * dy) <= re:
                     c += 1
         cnt[m] = c
     return cnt
@@ -119,10 +120,20 @@ def _row_counts(pos, kind, unk, urows, start, idx, re):
 @njit(**JIT_PARALLEL)
 def _row_fill(pos, kind, unk, urows, start, idx, re, wk, shift, mirror, rho, gx, gy, pold,
               indptr, indices, data, diag, ghost):
+    """The rows of :func:`assemble_ppe`; ``indices`` and ``data`` end in a spare element that no row owns.
+
+    Every fluid or wall neighbour is written at the row's next free place
+    (or the spare, once the row is full) and the place advances only past an
+    unknown within ``re``: no branch to mispredict on the many pairs of the
+    list's skin (the weight is 0 beyond ``re``, so adding it to the diagonal
+    changes nothing).
+    """
     M = urows.shape[0]
+    spare = indices.shape[0] - 1
     for m in prange(M):
         i = urows[m]
         p = indptr[m] + 1
+        end = indptr[m + 1]
         s = 0.0
         gsum = 0.0
         for k in range(start[i], start[i + 1]):
@@ -144,13 +155,13 @@ def _row_fill(pos, kind, unk, urows, start, idx, re, wk, shift, mirror, rho, gx,
             dx = pos[j, 0] - pos[i, 0]
             dy = pos[j, 1] - pos[i, 1]
             r = np.sqrt(dx * dx + dy * dy)
-            if r <= re:
-                w = weight(r, re, wk)
-                s += w
-                if unk[j] >= 0:
-                    indices[p] = unk[j]
-                    data[p] = -w
-                    p += 1
+            w = weight(r, re, wk)       # 0 beyond re
+            s += w
+            q = p if p < end else spare
+            indices[q] = unk[j]
+            data[q] = -w
+            if r <= re and unk[j] >= 0:
+                p += 1
         indices[indptr[m]] = m
         data[indptr[m]] = s + shift
         diag[m] = s + shift
@@ -204,14 +215,14 @@ def assemble_ppe(pos, kind, unknown, start, idx, re, wk, shift, *, mirror=False,
     cnt = _row_counts(pos, kind, unk, urows, start, idx, re)
     indptr = np.zeros(len(urows) + 1, np.int64)
     np.cumsum(cnt, out=indptr[1:])
-    indices = np.empty(indptr[-1], np.int64)
-    data = np.empty(indptr[-1])
+    indices = np.empty(indptr[-1] + 1, np.int64)      # + the spare of _row_fill
+    data = np.empty(indptr[-1] + 1)
     diag = np.empty(len(urows))
     ghost = np.empty(len(urows))
     pold = np.zeros(len(pos)) if p_old is None else np.ascontiguousarray(p_old, dtype=np.float64)
     _row_fill(pos, kind, unk, urows, start, idx, re, wk, float(shift), bool(mirror), float(rho),
               float(g[0]), float(g[1]), pold, indptr, indices, data, diag, ghost)
-    A = sp.csr_matrix((data, indices, indptr), shape=(len(urows), len(urows)))
+    A = sp.csr_matrix((data[:-1], indices[:-1], indptr), shape=(len(urows), len(urows)))
     return A, urows, diag, ghost
 
 
@@ -372,14 +383,13 @@ def _band_solve(L, bw, y):
 def _matvec_dot(indptr, indices, data, x, out):
     """``out = A x`` and ``x . out`` (CSR)."""
     M = indptr.shape[0] - 1
-    for m in range(M):
+    s = 0.0
+    for m in range(M):      # the dot in the same loop, in the same order: one pass over the vectors
         a = 0.0
         for k in range(indptr[m], indptr[m + 1]):
             a += data[k] * x[indices[k]]
         out[m] = a
-    s = 0.0
-    for m in range(M):
-        s += x[m] * out[m]
+        s += x[m] * a
     return s
 
 
@@ -430,14 +440,24 @@ def _pcg_two_level(indptr, indices, data, diag, b, x0, lab, L, bw, tol, maxiter)
         pq = _matvec_dot(indptr, indices, data, p, q)
         alpha = rz / pq
         rr = 0.0
+        yc[:] = 0.0
         for m in range(M):
+            # the update and the preconditioner's restriction P^T r in one pass (the sums of
+            # _precondition, in its order)
             x[m] += alpha * p[m]
-            r[m] -= alpha * q[m]
-            rr += r[m] * r[m]
+            rm = r[m] - alpha * q[m]
+            r[m] = rm
+            rr += rm * rm
+            yc[lab[m]] += rm
         it += 1
         if rr <= stop2:
             break
-        rz_new = _precondition(r, dinv, lab, L, bw, yc, z)
+        _band_solve(L, bw, yc)
+        rz_new = 0.0
+        for m in range(M):
+            zm = dinv[m] * r[m] + yc[lab[m]]
+            z[m] = zm
+            rz_new += r[m] * zm
         beta = rz_new / rz
         rz = rz_new
         for m in range(M):
@@ -502,8 +522,9 @@ def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str, 
     M = A.shape[0]
     if M == 0:
         return SolveResult(np.zeros(0), 0, True, 0.0)
-    bnorm = float(np.linalg.norm(b))
-    if bnorm == 0.0:
+    # not np.linalg.norm: a BLAS call, whose threads took 3-14 ms to wake for a 15k vector on a loaded
+    # machine (the whole two-level solve takes about 10); the scipy paths below need the norm itself
+    if not np.any(b):
         return SolveResult(np.zeros(M), 0, True, 0.0)
     if preconditioner == "auto":
         if pos is not None and d is not None:
@@ -522,6 +543,7 @@ def solve_ppe(A, diag, b, x0, *, tol: float, maxiter: int, preconditioner: str, 
         if out is not None:
             x, iters, res, conv = out
             return SolveResult(x, int(iters), bool(conv) or res <= tol, float(res))
+    bnorm = float(np.linalg.norm(b))
     if preconditioner == "jacobi":
         s = 1.0 / np.sqrt(diag)
         As = A.copy()
