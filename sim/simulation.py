@@ -138,7 +138,7 @@ def _remove_outside(state: ParticleState, domain, sink=None) -> ParticleState:
 
 def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool = True,
         max_steps: int | None = None, callback: Callable[[ParticleState], None] | None = None,
-        vtu: bool = True) -> RunSummary:
+        vtu: bool = True, before_start: Callable[[], None] | None = None) -> RunSummary:
     """Run case ``case`` with configuration ``cfg`` and write a run folder.
 
     Parameters
@@ -151,6 +151,9 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
     max_steps : stop after this many steps (for quick checks).
     callback : called with the state after each step (tests, custom output).
     vtu : also write VTU frames and series.pvd.
+    before_start : called once the case is built and the run folder checked,
+        before the first frame (the command line compiles the kernels there,
+        so that a bad input is refused at once, not after a minute).
 
     A case module may define ``finalize(out, cfg, summary) -> str``, called
     once when the run reaches ``t_end`` (the falling-water case writes its
@@ -172,6 +175,8 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
     with particle_budget(cfg.max_particles):
         setup = mod.build(cfg)
     out = io.prepare_run_dir(out, resume=resume)
+    if before_start is not None:
+        before_start()
     from .version import stamp
 
     params = {"case": case, **cfg.to_dict(), **{f"info_toolkit_{k}": v for k, v in stamp().items()},
@@ -369,13 +374,15 @@ def run_case_cli(args) -> int:
                 raise UserError(f"--resume continues the run as it was, so only {', '.join(io.RESUMABLE)} "
                                 f"may change; '{k}' was {old[k]!r} in '{out}', not {v!r}: start a new "
                                 f"run in another folder to change it.")
-    from .warmup import MESSAGE, compile_kernels, kernels_cold
+    def warm_up():
+        from .warmup import MESSAGE, compile_kernels, kernels_cold
 
-    if kernels_cold():      # compile first, on tiny problems, so the bar's time left is the run's
-        print(MESSAGE, file=sys.stderr, flush=True)
-        compile_kernels()
+        if kernels_cold():      # compile first, on tiny problems, so the bar's time left is the run's
+            print(MESSAGE, file=sys.stderr, flush=True)
+            compile_kernels()
+
     try:
-        summary = run(args.case, cfg, out=out, resume=args.resume, progress=not args.quiet)
+        summary = run(args.case, cfg, out=out, resume=args.resume, progress=not args.quiet, before_start=warm_up)
     except OSError as exc:
         what = exc.strerror or str(exc)
         raise UserError(f"Writing the run failed ({what}{': ' + str(exc.filename) if exc.filename else ''}); "
