@@ -1,6 +1,6 @@
 """Isolation events and the breakup point of a falling jet, from a run's snapshots.
 
-Definitions (SPEC.md section 1, after Gotoh et al. 2003):
+Definitions (after Gotoh et al. 2003):
 
 * An ISOLATION: a fluid particle labelled ISOLATED, from the time
   ``iso_t0`` and place ``iso_pos`` where it became isolated until it rejoins

@@ -1,4 +1,5 @@
-"""Air boundary layer along the jet: eqs. (8)-(12) as fixed in SPEC.md section 3.
+"""Air boundary layer along the jet: eqs. (8)-(12) of Gotoh et al. (2003), as
+sim.mist.boundary_layer states them.
 
 Tolerances: the closed forms (U(0), U at and beyond delta, the intensities,
 the viscous-sublayer slope) are exact up to round-off, checked to 1e-12

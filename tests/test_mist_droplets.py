@@ -3,7 +3,7 @@
 Tolerances (each test says which applies):
 - terminal velocities: the exponential integrator is exact at the fixed point,
   so the simulated value matches the force balance (solved by brentq) to 1e-6
-  relative; SPEC's 0.706 m/s to 1% (the reference number is rounded);
+  relative; the paper's 0.706 m/s for a 0.2 mm drop to 1% (the number is rounded);
 - ballistic bounces: exact wall hops conserve energy up to the bisection
   tolerance and round-off, 1e-7 relative;
 - reproducibility: bitwise equality;

@@ -1,6 +1,6 @@
 """Falling water: a constant discharge over a standard (WES) overflow crest into a free fall.
 
-The scene of Gotoh et al. (2003), SPEC.md section 2, in the vertical plane
+The scene of Gotoh et al. (2003), in the vertical plane
 (x horizontal toward the fall, y up, origin at the outflow level below the
 crest apex):
 
@@ -50,7 +50,7 @@ USBR *Design of Small Dams* fig. 9-23 give C = 4.0 to 4.1 ft^0.5/s at the
 design head), so ``q = 0.05 m^2/s`` gives ``H_d = (q / C_d)^(2/3) = 0.0797 m``.
 
 Why these dimensions (the paper gives only ``q``, ``d``, ``dt`` and the
-particle counts, SPEC.md section 2): at ``d = 0.5 cm`` (preset ``paper``) a
+particle counts): at ``d = 0.5 cm`` (preset ``paper``) a
 tank 0.80 m long and 0.40 m deep below the apex holds 15,360 fluid particles,
 close to the paper's 26,958 - 11,775 = 15,183; the piston then rises at
 6.25 cm/s and can run for ``(tank_depth - 1.5 H_d) / V = 4.5 s`` before it

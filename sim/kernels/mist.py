@@ -1,9 +1,10 @@
 """Numba kernels of the sub-particle-scale (SPS) mist model.
 
 Flat ``@njit`` functions on arrays; :mod:`sim.mist` composes them. The physics
-is Gotoh, Hashimoto, Ikari and Sakai (2003), eqs. (7)-(15), with the fixes of
-SPEC.md section 3; the module docstring of :mod:`sim.mist.model` states the
-frame, the release and the integrator in full.
+is Gotoh, Hashimoto, Ikari and Sakai (2003), eqs. (7)-(15); the module
+docstring of :mod:`sim.mist.model` states the equations as used (with the
+choices made where the paper is ambiguous), the frame, the release and the
+integrator in full.
 
 Symbols
 -------

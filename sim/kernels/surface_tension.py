@@ -22,7 +22,7 @@ Model
 1. Filled fraction, calibrated so that a flat surface reads exactly 1/2:
    ``F_i = f_i - f_flat + 1/2`` (the particle centre sits ``d/2`` inside the
    surface, so a flat lattice surface has ``f_flat > 1/2``; a flat surface must
-   feel no force, SPEC.md section 1).
+   feel no force).
 2. Curvature from the chord geometry of the counting circle. The surface
    through particle ``i`` is a circle of radius ``R = 1/kappa``; it cuts the
    counting circle at two points ``P1, P2`` at distance ``r_st`` from ``i``,

@@ -1,7 +1,7 @@
 """The air boundary layer along the jet: thickness, friction velocity, profiles.
 
-Gotoh, Hashimoto, Ikari and Sakai (2003), eqs. (7)-(12), as fixed in SPEC.md
-section 3. Seen from the jet surface, the still air streams past the jet like
+Gotoh, Hashimoto, Ikari and Sakai (2003), eqs. (7)-(12), as stated below. Seen
+from the jet surface, the still air streams past the jet like
 a turbulent boundary layer past a smooth wall.
 
 - Thickness (8): ``delta = 0.38 (U_s x_fws / nu_a)^(-1/5) x_fws``.

@@ -1,6 +1,7 @@
 """The sub-particle-scale (SPS) mist model: Lagrangian droplets in the air layer.
 
-Gotoh, Hashimoto, Ikari and Sakai (2003), eqs. (7)-(15) and SPEC.md section 3.
+Gotoh, Hashimoto, Ikari and Sakai (2003), eqs. (7)-(15), as stated below (with the
+choices made where the paper is ambiguous).
 Each isolated MPS particle is the centre of a cloud of ``n_mist`` mist
 particles (droplets of diameter ``d_m``); the cloud at age ``t`` is computed
 once per side of the jet and looked up by every isolated particle's age.
