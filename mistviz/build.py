@@ -210,7 +210,7 @@ class SceneConfig:
 
 
 def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=None, d: float | None = None,
-                **options) -> Scene:
+                clouds: dict | None = None, **options) -> Scene:
     """Build the scene of one snapshot (layers and defaults in the module docstring).
 
     Parameters
@@ -222,6 +222,10 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
         dict) for the ``structure`` layer and the ground; None: the
         structure from the snapshot's wall and dummy particles.
     d : particle diameter for files that do not store it (else estimated).
+    clouds : the particles that carry a mist cloud and their clouds' ages,
+        ``{"id", "age", "weight", "birth"}`` (:func:`run_clouds`, which keeps
+        a cloud through a brief rejoin); None: the isolated particles of the
+        snapshot at their ``iso_age``.
     options : fields of :class:`SceneConfig` to change (``layers=...``,
         ``view="all"``, ...).
 
@@ -330,24 +334,42 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
         c = np.concatenate(c)
         if len(c):
             spheres.append(SphereLayer("beads", c, 0.5 * d, WATER))
-    if "mist" in layers and iso.any():
+    if clouds is not None:
+        cid = np.asarray(clouds["id"], dtype=np.int64).reshape(-1)
+        ids_all = np.asarray(data["id"], dtype=np.int64)
+        order = np.argsort(ids_all, kind="stable")
+        found = np.zeros(len(cid), dtype=bool)
+        c_idx = np.zeros(0, dtype=np.int64)
+        if len(order) and len(cid):
+            at = order[np.clip(np.searchsorted(ids_all[order], cid), 0, len(order) - 1)]
+            found = (ids_all[at] == cid) & fluid[at]
+            c_idx = at[found]
+        c_age = np.asarray(clouds["age"], dtype=np.float64).reshape(-1)[found]
+        c_w = np.asarray(clouds["weight"], dtype=np.float64).reshape(-1)[found]
+        c_birth = np.asarray(clouds["birth"], dtype=np.float64).reshape(-1, 2)[found]
+    else:
+        c_idx = np.flatnonzero(iso)
+        c_age = data["iso_age"][iso]
+        c_w = None
+        c_birth = data["iso_pos"][iso] if "iso_pos" in data else None
+    if "mist" in layers and len(c_idx):
         from .geometry import mist as gm
 
         if mist is None:
             warnings.warn("No mist file given: the mist of the isolated particles is the Gaussian "
                           "fallback (mistviz.geometry.mist); give mist.npz for the SPS clouds.",
                           UserWarning, stacklevel=2)
-            pts, w = gm.fallback_clouds(pos[iso], data["iso_age"][iso], data["id"][iso], d=d, depth=depth,
-                                        rows=mist_rows, seed=seed, points_per_cloud=mist_points)
+            pts, w = gm.fallback_clouds(pos[c_idx], c_age, data["id"][c_idx], d=d, depth=depth,
+                                        rows=mist_rows, seed=seed, points_per_cloud=mist_points,
+                                        cloud_weight=c_w)
             d_m = gm.FALLBACK_D_M
         else:
             md = gm.load_mist(mist)
             vx = data["vel"][water, 0].sum() if water.any() else 0.0
-            pts, w, _ = gm.place_clouds(pos[iso], data["iso_age"][iso], data["id"][iso], md, depth=depth,
+            pts, w, _ = gm.place_clouds(pos[c_idx], c_age, data["id"][c_idx], md, depth=depth,
                                         rows=mist_rows, seed=seed, points_per_cloud=mist_points,
                                         flow_sign=1.0 if vx >= 0 else -1.0, water_pos=pos[water],
-                                        extent=(d, d),
-                                        birth_pos=data["iso_pos"][iso] if "iso_pos" in data else None)
+                                        extent=(d, d), birth_pos=c_birth, cloud_weight=c_w)
             d_m = md["d_m"]
         if len(pts):
             dens, origin, s = gm.density_grid(pts, w, spacing=grid_spacing, min_spacing=0.5 * d)
@@ -590,4 +612,69 @@ def scene_for_run(run_dir, frame="last", **kw) -> Scene:
 
         w = run_dir / WALLS_FILE
         kw["walls"] = w if w.is_file() else None
+    if "clouds" not in kw:
+        kw["clouds"] = run_clouds(frames, i)
     return build_scene(frames[i], **kw)
+
+
+@functools.lru_cache(maxsize=512)
+def _isolation(path: str, mtime_ns: int):
+    """(t, id, isolated, iso_age, iso_pos) of one snapshot file, cached per file version."""
+    from sim.io import read_snapshot
+
+    z = read_snapshot(path)
+    iso = (np.asarray(z["kind"]) == FLUID) & (np.asarray(z["label"]) == ISOLATED)
+    n = len(z["id"])
+    ip = np.asarray(z["iso_pos"], dtype=np.float64).reshape(n, 2) if "iso_pos" in z else np.full((n, 2), np.nan)
+    return (float(z["t"]), np.asarray(z["id"], dtype=np.int64), iso,
+            np.asarray(z["iso_age"], dtype=np.float64), ip)
+
+
+def run_clouds(frames, i: int, *, gap: float | None = None, fade: float | None = None) -> dict | None:
+    """The mist clouds of frame ``i`` of a run, kept through brief rejoins.
+
+    :func:`mistviz.geometry.mist.cloud_tracks` over the run's snapshots
+    (``frames``, paths in time order) around frame ``i``: those up to ``gap``
+    after it, and before it as far back as a track reaches (half a second
+    first, twice as far while a track runs back to the first frame read).
+    Returns the ``clouds`` of :func:`build_scene` (``birth``: the isolation
+    place at each cloud's last isolated sighting), or None when the
+    snapshots lack the isolation fields (``label``, ``iso_age``, ``t``).
+    """
+    from .geometry.mist import FADE_TIME, REJOIN_GAP, cloud_tracks
+
+    gap = REJOIN_GAP if gap is None else float(gap)
+    fade = FADE_TIME if fade is None else float(fade)
+    frames = [Path(f) for f in frames]
+
+    def info(j):
+        f = frames[j]
+        return _isolation(str(f), f.stat().st_mtime_ns)
+
+    try:
+        t_i = info(i)[0]
+        j1 = i
+        while j1 + 1 < len(frames) and info(j1 + 1)[0] <= t_i + gap + 1e-9:
+            j1 += 1
+        back = 0.5
+        while True:
+            j0 = i
+            while j0 > 0 and info(j0 - 1)[0] >= t_i - back - max(gap, fade):
+                j0 -= 1
+            rows = [info(j) for j in range(j0, j1 + 1)]
+            cid, age, weight, last, reached = cloud_tracks(
+                [r[0] for r in rows], [r[1] for r in rows], [r[2] for r in rows], [r[3] for r in rows],
+                i - j0, gap=gap, fade=fade)
+            if not reached or j0 == 0:
+                break
+            back *= 2.0
+    except (KeyError, ValueError, OSError, UserError):
+        return None
+    birth = np.full((len(cid), 2), np.nan)
+    for j in np.unique(last):
+        ids, ip = rows[j][1], rows[j][4]
+        sel = last == j
+        order = np.argsort(ids, kind="stable")
+        at = np.clip(np.searchsorted(ids[order], cid[sel]), 0, len(ids) - 1)
+        birth[sel] = ip[order[at]]
+    return {"id": cid, "age": age, "weight": weight, "birth": birth}

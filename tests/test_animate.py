@@ -381,3 +381,92 @@ def test_fig4_movie_writes_both_movies(run_dir, tmp_path, capsys):
         assert len(frames) == mod.QUICK_FRAMES
         assert frames[0].shape == (mod.QUICK_SIZE[1], mod.QUICK_SIZE[0], 3)
         assert np.std(frames[-1]) > 5.0      # a picture, not a blank frame
+
+
+# ------------------------------------------------------------------ clouds through brief rejoins
+
+REJOIN_FRAMES = 8
+DROP_ISOLATED = {1: 0.015, 2: 0.015, 4: 0.075, 5: 0.075, 6: 0.075, 7: 0.075}   # frame: isolation time
+
+
+def _rejoin_run(run: Path) -> Path:
+    """The steady run whose drop isolates at 0.015 s, rejoins the water in frame 3
+    (one frame, 0.06 s) and isolates again at 0.075 s, as the solver's ages say:
+    its ``iso_age`` restarts at frame 4."""
+    run.mkdir(exist_ok=True)
+    for i in range(REJOIN_FRAMES):
+        s = steady_state(DT * i)
+        k = int(np.flatnonzero(s.label == ISOLATED)[0])
+        s.id[k] = 10_000            # the drop's id in every frame (the sheet's count varies)
+        if i in DROP_ISOLATED:
+            s.iso_age[k] = DT * i - DROP_ISOLATED[i]
+        else:
+            s.label[k] = 1          # on the water's surface for this frame
+            s.iso_age[k] = 0.0
+        write_snapshot(run / f"frame_{i:05d}.npz", s)
+    return run
+
+
+def _drop_cloud(scene):
+    """(droplets, rms radius) of the mist of a scene (0, 0 without a mist layer)."""
+    if not scene.volumes:
+        return 0.0, 0.0
+    v = scene.volumes[0]
+    rho = np.asarray(v.density, dtype=np.float64)
+    h = v.spacing[0]
+    g = np.stack(np.meshgrid(*[v.origin[a] + h * np.arange(rho.shape[a]) for a in range(3)], indexing="ij"), -1)
+    c = (rho[..., None] * g).sum(axis=(0, 1, 2)) / rho.sum()
+    r2 = (rho * ((g[..., :2] - c[:2]) ** 2).sum(-1)).sum() / rho.sum()
+    return float(rho.sum() * h**3), float(np.sqrt(r2))
+
+
+def test_a_cloud_lives_on_through_a_brief_rejoin(tmp_path):
+    """Frames 1-7: with the run's tracks (``run_clouds``) the drop has one cloud whose
+    age grows by DT a frame from 0.005 s (through the rejoin of frame 3, at full
+    weight), and its drawn mist holds the same droplets in every frame and
+    spreads wider each frame; with the snapshot's ages the cloud is gone in
+    frame 3 and restarts at 0.005 s in frame 4 (its spread shrinks), which the
+    same checks reject."""
+    from mistviz.build import run_clouds, scene_for_run
+    from sim.io import list_frames
+
+    run = _rejoin_run(tmp_path / "rejoin")
+    frames = list_frames(run)
+    ages, drawn, old = [], [], []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for i in range(1, REJOIN_FRAMES):
+            c = run_clouds(frames, i)
+            assert len(c["id"]) == 1 and c["weight"][0] == 1.0, (i, c)
+            ages.append(float(c["age"][0]))
+            drawn.append(_drop_cloud(scene_for_run(run, frame=i, layers=("mist",))))
+            old.append(_drop_cloud(scene_for_run(run, frame=i, layers=("mist",), clouds=None)))
+    assert np.allclose(ages, 0.005 + DT * np.arange(REJOIN_FRAMES - 1), atol=1e-9), ages
+    n, r = np.array(drawn).T
+    assert np.allclose(n, n[0], rtol=1e-6) and np.all(np.diff(r) > 0), drawn
+    n_old, r_old = np.array(old).T
+    assert n_old[2] == 0.0 and r_old[3] < r_old[1], old
+
+
+def test_a_cloud_that_rejoins_for_good_fades_out():
+    """cloud_tracks: a particle isolated in frames 0-2 and then back in the water
+    keeps its cloud, its weight falling linearly to 0 over FADE_TIME after its last
+    isolated frame (1 - DT / FADE_TIME one frame later), its age still growing;
+    a rejoin longer than REJOIN_GAP starts a new track (the age restarts)."""
+    from mistviz.geometry.mist import FADE_TIME, REJOIN_GAP, cloud_tracks
+
+    times = DT * np.arange(12)
+    ids = [np.array([5])] * 12
+    iso = [np.array([j <= 2 or j >= 10]) for j in range(12)]
+    age = [np.array([times[j] if j <= 2 else (times[j] - times[10] if j >= 10 else 0.0)]) for j in range(12)]
+    w = []
+    for k in range(3, 12):
+        cid, a, wt, last, _ = cloud_tracks(times, ids, iso, age, k)
+        w.append(float(wt[0]) if len(cid) else 0.0)
+        if len(cid) and k < 10:
+            assert last[0] == 2 and abs(a[0] - times[k]) < 1e-12
+    expect = np.clip(1.0 - (times[3:12] - times[2]) / FADE_TIME, 0.0, None)
+    expect[-2:] = 1.0                               # isolated again: a new cloud
+    assert np.allclose(w, expect), (w, expect)
+    assert times[10] - times[2] > REJOIN_GAP
+    assert abs(cloud_tracks(times, ids, iso, age, 11)[1][0] - DT) < 1e-12

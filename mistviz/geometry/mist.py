@@ -189,7 +189,7 @@ def _rows_z(ids, rows, depth, seed):
 
 def place_clouds(iso_pos, iso_age, iso_id, mist: dict, *, depth: float, rows: int = 4, seed: int = 0,
                  points_per_cloud: int = 256, flow_sign: float = 1.0, water_pos=None, extent=None,
-                 birth_pos=None):
+                 birth_pos=None, cloud_weight=None):
     """Mist points of all isolated particles (module docstring, steps 0-7).
 
     Parameters
@@ -205,6 +205,8 @@ def place_clouds(iso_pos, iso_age, iso_id, mist: dict, *, depth: float, rows: in
     birth_pos : (I, 2) m, where each particle became isolated (``iso_pos`` of
         the snapshot), for the choice of its source class (step 0); None:
         its current place.
+    cloud_weight : (I,) factors of each cloud's droplets (a cloud fading out,
+        :func:`cloud_tracks`); None: 1.
 
     Returns
     -------
@@ -281,11 +283,14 @@ def place_clouds(iso_pos, iso_age, iso_id, mist: dict, *, depth: float, rows: in
         z = z + dz * (uniform(seed, _S_EXT, *key, 2) - 0.5)
     pts = np.stack([x, y, z], axis=-1)[valid]
     w = np.full(len(pts), float(mist["weight"]) * N / m)
+    if cloud_weight is not None:
+        cw = np.asarray(cloud_weight, dtype=np.float64).reshape(-1)
+        w = w * np.broadcast_to(cw[:, None, None], valid.shape)[valid]
     return pts, w, front
 
 
 def fallback_clouds(iso_pos, iso_age, iso_id, *, d: float, depth: float, rows: int = 4, seed: int = 0,
-                    points_per_cloud: int = 256):
+                    points_per_cloud: int = 256, cloud_weight=None):
     """Isotropic Gaussian clouds for scenes without ``mist.npz`` (module docstring).
 
     Returns
@@ -310,7 +315,10 @@ def fallback_clouds(iso_pos, iso_age, iso_id, *, d: float, depth: float, rows: i
     pts[..., 1] = iso_pos[:, None, None, 1] + off[..., 1]
     pts[..., 2] = z0[:, :, None] + off[..., 2]
     pts = pts.reshape(-1, 3)
-    return pts, np.full(len(pts), (d / FALLBACK_D_M) ** 3 / m)
+    w = np.full(len(pts), (d / FALLBACK_D_M) ** 3 / m)
+    if cloud_weight is not None:
+        w = w * np.repeat(np.asarray(cloud_weight, dtype=np.float64).reshape(-1), rows * m)
+    return pts, w
 
 
 def splat_widths(points: np.ndarray, k: int = SPLAT_NEIGHBOURS, scale: float = SPLAT_SCALE) -> np.ndarray:
@@ -397,3 +405,94 @@ def density_grid(points: np.ndarray, weights: np.ndarray, *, spacing: float | No
         G = deposit_gaussian(points, weights, sig, origin[0], origin[1], origin[2], spacing,
                              int(n[0]), int(n[1]), int(n[2]), SPLAT_CUT)
     return (G / spacing**3).astype(np.float32), tuple(float(v) for v in origin), float(spacing)
+
+
+REJOIN_GAP = 0.1    # s: a rejoin shorter than this continues the cloud (cloud_tracks)
+FADE_TIME = 0.1     # s: a cloud whose particle rejoins for good fades out over this time
+
+
+def cloud_tracks(times, ids, isolated, iso_age, k: int, *, gap: float = REJOIN_GAP, fade: float = FADE_TIME):
+    """The mist clouds of frame ``k`` of a sequence of snapshots, kept through brief rejoins.
+
+    A particle's isolation age restarts whenever it touches the water again,
+    if only for one step, so a cloud keyed by the age alone is drawn anew
+    (young and small) after every brief rejoin and vanishes while it lasts:
+    the mist blinks from frame to frame. Here the isolated episodes of a
+    particle (runs of frames where it is isolated; an episode starts at
+    ``t - iso_age`` of its first frame) are joined into one track when the
+    next episode starts no later than ``gap`` after the last frame of the
+    one before. At frame ``k`` a particle carries a cloud
+
+    - when it is isolated: age ``t_k`` minus the start of its track's first
+      episode (its ``iso_age`` when the track has one episode);
+    - when it is not, but its last episode up to ``k`` and its next one after
+      ``k`` belong to one track (a brief rejoin): the same age, full weight;
+    - when it rejoined for good less than ``fade`` ago: the same age, its
+      weight falling linearly from 1 to 0 over ``fade`` after its last
+      isolated frame.
+
+    Parameters
+    ----------
+    times : (F,) frame times (s), increasing.
+    ids, isolated, iso_age : sequences of F arrays, each frame's particle ids,
+        isolated flags and isolation ages (s).
+    k : the frame.
+
+    Returns
+    -------
+    cloud_id : (C,) ids, sorted.  age : (C,) s.  weight : (C,) in (0, 1].
+    last : (C,) the frame of each cloud's last isolated sighting up to ``k``
+        (``k`` itself for an isolated particle).
+    reached_start : bool, True when a track runs back to frame 0 of the
+        sequence (its start may lie before it: give earlier frames).
+    """
+    times = np.asarray(times, dtype=np.float64)
+    F = len(times)
+    if not 0 <= k < F:
+        raise UserError(f"Frame {k} is out of range: the sequence has frames 0 to {F - 1}.")
+    tk = times[k]
+    near = [j for j in range(F) if tk - max(gap, fade) - 1e-9 <= times[j] <= tk + gap + 1e-9]
+    cand = np.unique(np.concatenate([np.asarray(ids[j])[np.asarray(isolated[j], bool)] for j in near]
+                                    + [np.zeros(0, np.int64)])).astype(np.int64)
+    C = len(cand)
+    empty = (np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, np.int64), False)
+    if C == 0:
+        return empty
+    iso = np.zeros((F, C), dtype=bool)
+    start = np.full((F, C), np.nan)
+    for j in range(F):
+        idj = np.asarray(ids[j], dtype=np.int64)
+        pos = np.clip(np.searchsorted(cand, idj), 0, C - 1)
+        ok = (cand[pos] == idj) & np.asarray(isolated[j], bool)
+        iso[j, pos[ok]] = True
+        start[j, pos[ok]] = times[j] - np.maximum(np.nan_to_num(np.asarray(iso_age[j], float)[ok]), 0.0)
+    past, fut = iso[:k + 1], iso[k:]
+    has_l, has_n = past.any(axis=0), fut.any(axis=0)
+    last = k - np.argmax(past[::-1], axis=0)
+    nxt = k + np.argmax(fut, axis=0)
+    cols = np.arange(C)
+    t_last = times[last]
+    bridge = ~iso[k] & has_l & has_n & (start[nxt, cols] - t_last <= gap + 1e-9)
+    fading = ~iso[k] & ~bridge & has_l & (tk - t_last < fade - 1e-9)
+    keep = iso[k] | bridge | fading
+    weight = np.where(fading, 1.0 - (tk - t_last) / fade, 1.0)
+    t0 = np.full(C, np.nan)
+    reached = False
+    for c in np.flatnonzero(keep):
+        j = int(last[c])
+        while True:
+            f = j
+            while f > 0 and iso[f - 1, c]:
+                f -= 1
+            t0[c] = start[f, c]
+            p = f - 1
+            while p >= 0 and not iso[p, c]:
+                p -= 1
+            if p < 0:
+                reached = reached or f == 0 or t0[c] - times[0] <= gap
+                break
+            if t0[c] - times[p] > gap + 1e-9:
+                break
+            j = p
+    age = np.maximum(tk - t0, 0.0)
+    return cand[keep], age[keep], weight[keep], last[keep].astype(np.int64), bool(reached)
