@@ -23,7 +23,8 @@ Mapping of the scene
   field of view sets ``direction = z * 0.5 / tan(fov / 2)`` with ``up = y``.
 - Water (``ior > 1``): a colourless filtering surface with Fresnel reflection
   (``reflection { 0, 1 fresnel on }``, ``conserve_energy``) and a highlight,
-  around an ``interior { ior 1.33 }`` that absorbs: POV-Ray's exponential
+  around an ``interior { ior 1.33 }`` that absorbs (and a faint ``bumps``
+  ripple of its surface normal, :data:`WATER_RIPPLE`): POV-Ray's exponential
   fade (``fade_power 1001``) attenuates by ``exp(-(1 - fade_color) * s /
   fade_distance)`` over a path ``s``, so ``fade_distance = 1 / max(a)`` and
   ``fade_color = 1 - a / max(a)`` give the absorption coefficient ``a`` (1/m)
@@ -90,6 +91,16 @@ INSTALL_HINT = "POV-Ray is not installed; install it with: sudo apt-get install 
 SOFT_LIGHT_DISTANCE = 50.0   # scene diagonals from the focal point to a soft (area) light
 GRASS_IMAGE = "grass.png"    # the grass texture in the scene folder
 DISPLAY_GAMMA = 2.2  # display fractions -> linear finish coefficients
+#: the water's surface ripple: a ``bumps`` normal perturbation of this depth, its
+#: noise scaled to these multiples of the particle diameter d in x, y and z. The
+#: slab is its outline extruded along z, so without it every wave of the outline
+#: is a straight ridge across the depth and the sky's reflection runs in straight
+#: streaks across the sheet. Short across the span and long in the plane, the
+#: noise tilts the normals mostly along z: the side walls' reflections vary
+#: across the span (streaks along the flow, as a nappe shows them) while the flat
+#: end caps, whose normals are z, hardly change.
+WATER_RIPPLE = 0.2
+WATER_RIPPLE_SCALE = (10.0, 10.0, 2.0)
 
 
 @dataclass(frozen=True)
@@ -306,7 +317,7 @@ def _refracts(layer) -> bool:
     return layer.material.ior > 1.0 and layer.name != "outline"
 
 
-def _material(name: str, mat: Material, refracting: bool = True) -> str:
+def _material(name: str, mat: Material, refracting: bool = True, d: float | None = None) -> str:
     rough = 1.0 / max(float(mat.specular_power), 1.0)
     if refracting and mat.ior > 1.0:
         a = np.asarray(mat.absorption, dtype=np.float64)
@@ -315,8 +326,12 @@ def _material(name: str, mat: Material, refracting: bool = True) -> str:
             fd = 1.0 / float(np.max(a))
             fade = (f"\n    fade_power 1001 fade_distance {_f(fd)} "
                     f"fade_color rgb {_v(1.0 - a * fd)}")
+        ripple = ""
+        if d is not None and d > 0 and WATER_RIPPLE > 0:
+            sc = np.asarray(WATER_RIPPLE_SCALE, dtype=np.float64) * float(d)
+            ripple = f"    normal {{ bumps {_f(WATER_RIPPLE)} scale {_v(sc)} }}\n"
         return (f"#declare {name} = material {{\n"
-                f"  texture {{\n    pigment {{ rgbf <1, 1, 1, 1> }}\n"
+                f"  texture {{\n    pigment {{ rgbf <1, 1, 1, 1> }}\n{ripple}"
                 f"    finish {{ ambient 0 diffuse 0 specular {_f(mat.specular)} roughness {_f(rough)}\n"
                 f"      reflection {{ 0, 1 fresnel on }} conserve_energy }}\n  }}\n"
                 f"  interior {{ ior {_f(mat.ior)}{fade} }}\n}}\n")
@@ -525,12 +540,12 @@ def scene_text(scene: Scene, width: int, height: int, df3: dict[str, float] | No
         if C.enabled(scene, layer.name) and len(layer.faces):
             name = f"M_{layer.name}_{k}"
             shape = _prisms if layer.prisms and not _refracts(layer) else _mesh
-            parts += ["\n", _material(name, layer.material, _refracts(layer)), shape(layer, name)]
+            parts += ["\n", _material(name, layer.material, _refracts(layer), scene.d), shape(layer, name)]
             k += 1
     for layer in scene.spheres:
         if C.enabled(scene, layer.name) and len(np.asarray(layer.centers).reshape(-1, 3)):
             name = f"M_{layer.name}_{k}"
-            parts += ["\n", _material(name, layer.material), _spheres(layer, name)]
+            parts += ["\n", _material(name, layer.material, d=scene.d), _spheres(layer, name)]
             k += 1
     for fname, (layer, rmax) in (df3 or {}).items():
         parts += ["\n", _media(scene, layer, fname, rmax)]
