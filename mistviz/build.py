@@ -223,7 +223,7 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
         structure from the snapshot's wall and dummy particles.
     d : particle diameter for files that do not store it (else estimated).
     clouds : the particles that carry a mist cloud and their clouds' ages,
-        ``{"id", "age", "weight", "birth"}`` (:func:`run_clouds`, which keeps
+        ``{"id", "age", "weight", "birth", "pos"}`` (:func:`run_clouds`, which keeps
         a cloud through a brief rejoin); None: the isolated particles of the
         snapshot at their ``iso_age``.
     options : fields of :class:`SceneConfig` to change (``layers=...``,
@@ -335,38 +335,33 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
         if len(c):
             spheres.append(SphereLayer("beads", c, 0.5 * d, WATER))
     if clouds is not None:
-        cid = np.asarray(clouds["id"], dtype=np.int64).reshape(-1)
-        ids_all = np.asarray(data["id"], dtype=np.int64)
-        order = np.argsort(ids_all, kind="stable")
-        found = np.zeros(len(cid), dtype=bool)
-        c_idx = np.zeros(0, dtype=np.int64)
-        if len(order) and len(cid):
-            at = order[np.clip(np.searchsorted(ids_all[order], cid), 0, len(order) - 1)]
-            found = (ids_all[at] == cid) & fluid[at]
-            c_idx = at[found]
-        c_age = np.asarray(clouds["age"], dtype=np.float64).reshape(-1)[found]
-        c_w = np.asarray(clouds["weight"], dtype=np.float64).reshape(-1)[found]
-        c_birth = np.asarray(clouds["birth"], dtype=np.float64).reshape(-1, 2)[found]
+        c_pos = np.asarray(clouds["pos"], dtype=np.float64).reshape(-1, 2)
+        ok = np.isfinite(c_pos).all(axis=1)
+        c_pos = c_pos[ok]
+        c_id = np.asarray(clouds["id"], dtype=np.int64).reshape(-1)[ok]
+        c_age = np.asarray(clouds["age"], dtype=np.float64).reshape(-1)[ok]
+        c_w = np.asarray(clouds["weight"], dtype=np.float64).reshape(-1)[ok]
+        c_birth = np.asarray(clouds["birth"], dtype=np.float64).reshape(-1, 2)[ok]
     else:
-        c_idx = np.flatnonzero(iso)
+        c_pos, c_id = pos[iso], data["id"][iso]
         c_age = data["iso_age"][iso]
         c_w = None
         c_birth = data["iso_pos"][iso] if "iso_pos" in data else None
-    if "mist" in layers and len(c_idx):
+    if "mist" in layers and len(c_pos):
         from .geometry import mist as gm
 
         if mist is None:
             warnings.warn("No mist file given: the mist of the isolated particles is the Gaussian "
                           "fallback (mistviz.geometry.mist); give mist.npz for the SPS clouds.",
                           UserWarning, stacklevel=2)
-            pts, w = gm.fallback_clouds(pos[c_idx], c_age, data["id"][c_idx], d=d, depth=depth,
+            pts, w = gm.fallback_clouds(c_pos, c_age, c_id, d=d, depth=depth,
                                         rows=mist_rows, seed=seed, points_per_cloud=mist_points,
                                         cloud_weight=c_w)
             d_m = gm.FALLBACK_D_M
         else:
             md = gm.load_mist(mist)
             vx = data["vel"][water, 0].sum() if water.any() else 0.0
-            pts, w, _ = gm.place_clouds(pos[c_idx], c_age, data["id"][c_idx], md, depth=depth,
+            pts, w, _ = gm.place_clouds(c_pos, c_age, c_id, md, depth=depth,
                                         rows=mist_rows, seed=seed, points_per_cloud=mist_points,
                                         flow_sign=1.0 if vx >= 0 else -1.0, water_pos=pos[water],
                                         extent=(d, d), birth_pos=c_birth, cloud_weight=c_w)
@@ -619,15 +614,17 @@ def scene_for_run(run_dir, frame="last", **kw) -> Scene:
 
 @functools.lru_cache(maxsize=512)
 def _isolation(path: str, mtime_ns: int):
-    """(t, id, isolated, iso_age, iso_pos) of one snapshot file, cached per file version."""
+    """(t, id, isolated, iso_age, iso_pos, pos, vel) of one snapshot file, cached per file version."""
     from sim.io import read_snapshot
 
     z = read_snapshot(path)
     iso = (np.asarray(z["kind"]) == FLUID) & (np.asarray(z["label"]) == ISOLATED)
     n = len(z["id"])
     ip = np.asarray(z["iso_pos"], dtype=np.float64).reshape(n, 2) if "iso_pos" in z else np.full((n, 2), np.nan)
+    pos = np.asarray(z["pos"], dtype=np.float64).reshape(n, 2)
+    vel = np.asarray(z["vel"], dtype=np.float64).reshape(n, 2) if "vel" in z else np.zeros((n, 2))
     return (float(z["t"]), np.asarray(z["id"], dtype=np.int64), iso,
-            np.asarray(z["iso_age"], dtype=np.float64), ip)
+            np.asarray(z["iso_age"], dtype=np.float64), ip, pos, vel)
 
 
 def run_clouds(frames, i: int, *, gap: float | None = None, fade: float | None = None) -> dict | None:
@@ -638,8 +635,10 @@ def run_clouds(frames, i: int, *, gap: float | None = None, fade: float | None =
     after it, and before it as far back as a track reaches (half a second
     first, twice as far while a track runs back to the first frame read).
     Returns the ``clouds`` of :func:`build_scene` (``birth``: the isolation
-    place at each cloud's last isolated sighting), or None when the
-    snapshots lack the isolation fields (``label``, ``iso_age``, ``t``).
+    place at each cloud's last isolated sighting; ``pos``: the particle's place
+    in frame ``i``, or, for one that has left the run (an outflow removes it),
+    its place at that sighting, where its cloud fades), or None when the snapshots
+    lack the isolation fields (``label``, ``iso_age``, ``t``).
     """
     from .geometry.mist import FADE_TIME, REJOIN_GAP, cloud_tracks
 
@@ -671,10 +670,18 @@ def run_clouds(frames, i: int, *, gap: float | None = None, fade: float | None =
     except (KeyError, ValueError, OSError, UserError):
         return None
     birth = np.full((len(cid), 2), np.nan)
+    where = np.full((len(cid), 2), np.nan)
     for j in np.unique(last):
-        ids, ip = rows[j][1], rows[j][4]
+        ids, ip, pos = rows[j][1], rows[j][4], rows[j][5]
         sel = last == j
         order = np.argsort(ids, kind="stable")
-        at = np.clip(np.searchsorted(ids[order], cid[sel]), 0, len(ids) - 1)
-        birth[sel] = ip[order[at]]
-    return {"id": cid, "age": age, "weight": weight, "birth": birth}
+        at = order[np.clip(np.searchsorted(ids[order], cid[sel]), 0, len(ids) - 1)]
+        birth[sel] = ip[at]
+        where[sel] = pos[at]
+    _, ids, _, _, _, pos, _ = rows[i - j0]
+    if len(ids) and len(cid):
+        order = np.argsort(ids, kind="stable")
+        at = order[np.clip(np.searchsorted(ids[order], cid), 0, len(ids) - 1)]
+        here = ids[at] == cid
+        where[here] = pos[at[here]]
+    return {"id": cid, "age": age, "weight": weight, "birth": birth, "pos": where}

@@ -24,7 +24,11 @@ Tolerances
 - Mist: a particle's cloud is keyed by its id and age only (the same points
   whatever the other particles and their order); 0.02 s older it moves by
   less than a tenth of its spread, a cloud drawn anew (another seed) by more
-  than half of it.
+  than half of it. A drop that rejoins the water for one frame keeps one
+  cloud: its age grows by exactly 0.02 s a frame (1e-9 s), its droplets stay
+  the same (1e-6) and its spread grows every frame; the snapshot's own ages
+  lose the cloud in that frame and shrink it after. A cloud whose particle
+  rejoins for good fades linearly over 0.1 s (exact to 1e-12).
 """
 
 from __future__ import annotations
