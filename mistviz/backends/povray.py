@@ -99,7 +99,7 @@ DISPLAY_GAMMA = 2.2  # display fractions -> linear finish coefficients
 #: noise tilts the normals mostly along z: the side walls' reflections vary
 #: across the span (streaks along the flow, as a nappe shows them) while the flat
 #: end caps, whose normals are z, hardly change.
-WATER_RIPPLE = 0.2
+WATER_RIPPLE = 0.12
 WATER_RIPPLE_SCALE = (10.0, 10.0, 2.0)
 
 
