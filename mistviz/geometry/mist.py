@@ -1,8 +1,8 @@
 """Mist: the SPS cloud of every isolated particle, and its density grid.
 
 Each isolated MPS particle is the centre of mass of a cloud of mist particles
-(SPEC section 3; Gotoh et al. 2003). The cloud of a particle of isolation age
-``a`` is the stored SPS cloud of ``mist.npz`` at that age.
+(Gotoh et al. 2003, the sub-particle-scale model). The cloud of a particle of
+isolation age ``a`` is the stored SPS cloud of ``mist.npz`` at that age.
 
 Cloud of one isolated particle
 ------------------------------
@@ -51,7 +51,7 @@ Fallback without ``mist.npz``: an isotropic Gaussian cloud (:func:`fallback_clou
 of standard deviation ``sqrt(2 K a)`` per axis, ``K = 5e-4 m^2/s`` (a turbulent
 diffusivity of the order ``0.1 u* delta`` of the paper's boundary layer),
 holding the droplets of one particle's volume, ``(d / d_m)^3`` with
-``d_m = 0.2 mm`` (SPEC: 15,625 for d = 5 mm); a warning says so.
+``d_m = 0.2 mm`` (15,625 for the paper's d = 5 mm); a warning says so.
 
 Density grid: each weighted point is splatted on the nodes ``origin + (i, j,
 k) * spacing`` with a normalised Gaussian whose width follows the spread of
