@@ -167,18 +167,28 @@ kernels 12 %.
 Preset ``paper_ko``: the paper preset with the MPS of the paper's time
 (Koshizuka and Oka 1996): weight ``re / r - 1``, the standard gradient with
 the minimum-pressure shift, the density-only PPE source, walls as PPE
-unknowns, the collision model at 0.5 d, no pair repulsion, ``Tu = 0``.
-Measured: it blows up at the start. At d = 0.5 cm (``--set t_end=0.05``,
-1,799 steps, 291 s) the fluid reaches 61 m/s and 8.1 MPa by 0.01 s and a
-third of the water has been thrown out of the domain by 0.05 s (the
-"discharge" over the crest is +560 %, the "breakup point" of 26 isolations
-in 9 events is debris at (0.060, 0.794) m, above the crest); at d = 1 cm,
-60 % of the water is gone by 0.02 s and none is left downstream of the
-crest in [1.5, 3] s (no breakup point). The start survives with mirror
-walls or with the mixed source instead (the other options as they are:
-the weight, the gradient, the collision distance alone do not save it);
-with mirror walls the d = 1 cm run still blows up between 0.2 and 0.3 s
-(the step falls to 1.6e-6 s) and the tank is empty by 0.4 s.
+unknowns, the collision model at 0.5 d, no pair repulsion, ``Tu = 0``, and
+Koshizuka and Oka's free surface: every particle with ``n* < beta n0`` is a
+Dirichlet particle (``asym = 0``, ``beta_min = beta``). That last part is
+what makes the scheme run: with today's classifier (a surface needs a
+one-sided neighbourhood too) the particles just under the surface with a
+density deficit stay unknowns, the density-only source gives them large
+negative pressures (clipped to 0) next to the hydrostatic ones, and the
+water is thrown out within 0.02 s (speeds of tens of m/s; ``tests/
+test_turbulence.py``). Measured with it, 3 s (``--set preset=paper_ko``;
+60,195 steps, 2,960 s of wall time at a load of 2-8): mass exact (9,810
+fluid + 5,451 removed = 15,261); crest discharge 0.0493 m^2/s over [1.5, 3]
+s (-1.4 %); the nappe breaks up right below the crest: 602 isolations in
+225 events in [1.5, 3] s, breakup point (0.207, 0.450) m, 0.15 m below the
+apex (the upper quarter of the fall), U_s = 2.22 m/s, 60.1 deg, x_fws =
+0.318 m. The same at d = 1 cm (the quick dimensions, 94 s): 85 isolations
+in 34 events, (0.235, 0.348) m, x_fws = 0.388 m, discharge 0.0500. This is
+the paper's picture: a nappe that sheds drops from just below the crest.
+What sheds them is the scheme's pressure noise at the free surface (the
+tank's surface sheds isolated particles too, which a laminar overflow
+does not), not a physical instability; the stabilised default keeps the
+sheet whole over this fall, as Horeni's and Castillo et al.'s break-up
+lengths (2.3 m and more at Tu < 3 %) say it should.
 
 Plunge pool (``pool = "basin"``, presets ``quick_pool`` and ``paper_pool``).
 The weir's downstream face goes on down to a floor ``pool_depth`` below the
