@@ -214,3 +214,22 @@ def test_preview_draws_the_set_up_and_the_walls_reach_the_structure_layer(tmp_pa
     for w in walls:
         inside |= _inside_polygon(st.pos, np.asarray(w.polygon))
     assert inside[solid].mean() > 0.97 and not inside[~solid].any()
+
+
+def test_a_closed_wall_is_a_solid_the_water_goes_round(tmp_path):
+    from sim.cases.falling_water import _inside_polygon
+
+    rock = ('[[wall]]\nname = "rock"\nclosed = true\nsolid = "left"\n'
+            'face = [[0.2, 0.1], [0.3, 0.1], [0.3, 0.16], [0.2, 0.16]]\n\n'
+            '[[fluid]]\nname = "pond"\npolygon = [[0.05, 0.1], [0.45, 0.1], [0.45, 0.25], [0.05, 0.25]]\n\n')
+    g = _write(tmp_path, CHANNEL.replace("[[source]]", rock + "[[source]]", 1))
+    st = sc_mod.build(_cfg(g)).state
+    square = np.array([[0.2, 0.1], [0.3, 0.1], [0.3, 0.16], [0.2, 0.16]])
+    fluid, solid = st.kind == 0, st.kind != 0
+    assert not _inside_polygon(st.pos[fluid], square).any()           # no water inside the rock
+    inner = _inside_polygon(st.pos, square) & solid                   # its layers lie inside it
+    assert inner.sum() >= 0.8 * 0.1 * 0.06 / 0.01 ** 2                # its layers fill the 10 x 6 d rock
+    # the water is filled round the rock: at its sides and on top
+    near = fluid & (np.abs(st.pos[:, 1] - 0.13) < 0.01)
+    assert (st.pos[near, 0] < 0.2).any() and (st.pos[near, 0] > 0.3).any()
+    assert (fluid & (st.pos[:, 1] > 0.165) & (np.abs(st.pos[:, 0] - 0.25) < 0.02)).any()

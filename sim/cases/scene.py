@@ -66,10 +66,12 @@ fluid + removed = initial + supplied, in every row of ``log.jsonl``.
 
 Checked before any step, each in one sentence naming the element: a
 polyline that crosses itself, is shorter than ``2 d`` or folds back closer
-than ``d`` (the particles cannot hold it), water overlapping a wall,
-elements outside the domain, a piston that would run out of water or is not
-a horizontal lattice wall, an inflow shallower than ``d`` or slower than 0,
-and a source with no sink (the water must leave somewhere).
+than ``d`` (the particles cannot hold it), water overlapping an open wall's
+body (water may surround a closed wall, an obstacle: the lattice points
+inside it are left out), elements outside the domain, a piston that would
+run out of water or is not a horizontal lattice wall, an inflow shallower
+than ``d`` or slower than 0, and a source with no sink (the water must
+leave somewhere).
 
 Measured (``tests/test_scene.py``): the shipped
 ``sim/scenes/falling_water_quick.toml`` gives the falling-water quick
@@ -446,8 +448,9 @@ def _self_crossing(pts: np.ndarray, closed: bool) -> bool:
     return False
 
 
-def _folds(face: np.ndarray, d: float) -> bool:
-    """Whether two parts of the polyline more than ``3 d`` apart along it come closer than ``d``."""
+def _folds(face: np.ndarray, d: float, closed: bool = False) -> bool:
+    """Whether two parts of the polyline more than ``3 d`` apart along it (around it, for a
+    closed loop) come closer than ``d``."""
     seg = np.diff(face, axis=0)
     L = np.hypot(seg[:, 0], seg[:, 1])
     s = np.concatenate([[0.0], np.cumsum(L)])
@@ -456,7 +459,10 @@ def _folds(face: np.ndarray, d: float) -> bool:
     p = np.column_stack([np.interp(si, s, face[:, 0]), np.interp(si, s, face[:, 1])])
     if n > 4000:
         return False
-    far = np.abs(si[:, None] - si[None, :]) > 3 * d
+    gap = np.abs(si[:, None] - si[None, :])
+    if closed:
+        gap = np.minimum(gap, s[-1] - gap)
+    far = gap > 3 * d
     dist = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
     return bool((far & (dist < d)).any())
 
@@ -482,7 +488,7 @@ def check_scene(sc: Scene, cfg) -> None:
                             f"lengthen it or lower d.")
         if _self_crossing(face, w.closed):
             raise UserError(f"The face of wall '{w.name}' crosses itself; reorder its points.")
-        if _folds(_oriented(w), d):
+        if _folds(_oriented(w), d, w.closed):
             raise UserError(f"Wall '{w.name}' folds back to within one particle diameter (d = {d:g} m) "
                             f"of itself, which its particles cannot hold; widen that part or lower d.")
         if w.layout == "lattice" and _axis_segment(w.face) is None:
@@ -500,6 +506,8 @@ def check_scene(sc: Scene, cfg) -> None:
                             f"enlarge the box.")
         cand = _region_lattice(poly, d)
         for w in sc.walls:
+            if w.closed:          # an obstacle in the water (a rock, a pier): the water is left out round it
+                continue
             solid = solid_polygon(w, d, nl)
             inside = _inside_polygon(cand, solid) if len(cand) else np.zeros(0, bool)
             if inside.any():
