@@ -457,14 +457,15 @@ def _folds(face: np.ndarray, d: float, closed: bool = False) -> bool:
     n = max(2, int(np.ceil(s[-1] / (0.25 * d))) + 1)
     si = np.linspace(0.0, s[-1], n)
     p = np.column_stack([np.interp(si, s, face[:, 0]), np.interp(si, s, face[:, 1])])
-    if n > 4000:
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(p).query_pairs(d * (1 - 1e-9), output_type="ndarray")   # closer than d
+    if len(pairs) == 0:
         return False
-    gap = np.abs(si[:, None] - si[None, :])
+    gap = np.abs(si[pairs[:, 0]] - si[pairs[:, 1]])
     if closed:
         gap = np.minimum(gap, s[-1] - gap)
-    far = gap > 3 * d
-    dist = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
-    return bool((far & (dist < d)).any())
+    return bool((gap > 3 * d).any())
 
 
 def _inside_box(pts, box, margin=0.0) -> bool:
@@ -594,7 +595,6 @@ class Inflow:
     n_rows: int
     d: float
     first_id: int            # id of the first particle it supplies
-    offset: int              # particles supplied by the sources listed before it
 
     def supplied(self, t: float) -> int:
         """Particles supplied by time ``t``: whole columns, column ``k`` at ``(k + 1/2) d / U``."""
@@ -616,7 +616,7 @@ def make_inflows(sc: Scene, d: float, first_id: int) -> list[Inflow]:
         t = (b - a) / np.hypot(*(b - a))
         n = np.array([t[1], -t[0]])                 # right of a -> b, as a wall's solid side
         inf = Inflow(a=a, tangent=t, normal=n, U=s.velocity, n_rows=max(1, int(round(s.depth / d))), d=d,
-                     first_id=first_id + offset, offset=offset)
+                     first_id=first_id + offset)
         out.append(inf)
         offset += 10 ** 9 // max(1, len(sc.sources))      # id ranges that never meet
     return out
@@ -783,7 +783,7 @@ def build(cfg: Config) -> CaseSetup:
 def expected_dt(cfg, sc: Scene) -> float:
     """The time step the run starts from: the velocity bound with the fastest speed the
     scene can reach (free fall over its height, or an inflow's speed), and the viscous bound."""
-    g = math.hypot(*cfg.g_vec) if hasattr(cfg, "g_vec") else abs(cfg.g)
+    g = abs(cfg.g)
     H = sc.box[3] - sc.box[2]
     u = max([math.sqrt(2 * g * H)] + [s.velocity for s in sc.sources if s.kind == "inflow"])
     dt = min(cfg.dt_max, cfg.courant * cfg.d / max(u, 1e-12))
@@ -816,7 +816,6 @@ def finalize(out, cfg: Config, summary) -> str:
 def preview(geometry, out_png, sets=None) -> dict:
     """Draw the scene of ``geometry`` (walls, water, sources, sinks, particle count and the
     expected time step) to ``out_png`` without running anything; returns the figures."""
-    from ..config import parse_sets
     from ..io import atomic_path
     from ..simulation import resolve_case_config
     from . import get_case
