@@ -81,6 +81,24 @@ def test_discharge_over_the_crest_matches_q(coarse_run):
         assert "no breakup.json" in summary.notes
 
 
+def test_discharge_budget_splits_the_crest_discharge_into_q_and_storage(coarse_run):
+    """The window's crest discharge counted as the upstream water's loss equals the crossings' count;
+    what exceeds q is the tank's storage, seen in the log's head, which fell by the budget's level change."""
+    cfg, out, summary = coarse_run
+    b = fw.discharge_budget(out, WINDOW)
+    crossings = fw.crest_discharge(out, WINDOW)["q"]
+    assert b["q_crest"] == pytest.approx(crossings, rel=1e-12)
+    assert b["storage"] == pytest.approx(b["q_crest"] - cfg.q, abs=1e-15)
+    rows = [r for r in summary.log if WINDOW[0] - 1e-9 <= r["t"] <= WINDOW[1] + 1e-9]
+    dhead = rows[-1]["head"] - rows[0]["head"]
+    print(f"budget: q_crest {b['q_crest']:.4f}, storage {b['storage']:+.4f} m^2/s, level change "
+          f"{b['dlevel'] * 1e3:+.1f} mm, log head change {dhead * 1e3:+.1f} mm, rating {b['rating']:.3f}")
+    # the head of the log (median surface height over the middle half of the tank) follows the level
+    assert abs(dhead - b["dlevel"]) < 0.5 * cfg.d
+    assert b["dlevel"] < -0.25 * cfg.d
+    assert f"{b['storage'] / cfg.q:+.1%} of q" in summary.notes
+
+
 def test_breakup_point_is_stable_under_a_change_of_window(coarse_run):
     from sim.breakup import compute_breakup
 

@@ -766,6 +766,56 @@ def crest_discharge(run_dir: str | Path, t_window=None, x_line: float = 0.0) -> 
     return {"q": float(np.nanmean(qs[sel])) if sel.any() else float("nan"), "t": ts, "q_t": qs}
 
 
+
+def discharge_budget(run_dir: str | Path, t_window) -> dict:
+    """Where the crest's discharge over a window comes from: the piston's ``q`` and the tank's storage.
+
+    The water upstream of the apex line ``x = 0`` changes only by what
+    crosses it, so over the window ``[t0, t1]`` (the first and last frames in
+    it) the crest passes ``q_crest = -(N_up(t1) - N_up(t0)) d^2 / (t1 - t0)``,
+    ``N_up`` the fluid particles with ``x < 0`` (the same figure as
+    :func:`crest_discharge`'s crossings, counted another way). The piston
+    adds ``q`` under the water, so the tank's mean level changes by
+    ``dlevel = (q - q_crest) (t1 - t0) / L`` (``L`` the tank's length): a
+    window mean of ``q_crest`` above ``q`` is water the tank releases while
+    its level falls, not water the crest makes. What the crest itself does
+    is its rating, ``C = q_crest / H^1.5`` with ``H`` the mean head of the
+    log (the middle half of the tank) over the window: a model that changed
+    the crest's discharge at a given head would change ``C``.
+
+    Returns ``{"t0", "t1", "q", "q_crest", "storage" (q_crest - q, m^2/s),
+    "dlevel" (m), "head" (mean, m), "head_std" (m), "rating" (m^0.5/s)}``.
+    """
+    from .. import io
+
+    run_dir = Path(run_dir)
+    params = io.read_run_toml(run_dir / "run.toml")
+    q, L = float(params["q"]), float(params["info_tank_length"])
+    x_line = float(params.get("info_apex_x", 0.0))
+    t0, t1 = (float(v) for v in t_window)
+    frames = io.list_frames(run_dir)
+    times = np.array([float(np.load(f, allow_pickle=False)["t"]) for f in frames])
+    inside = np.flatnonzero((times >= t0 - 1e-9) & (times <= t1 + 1e-9))
+    if len(inside) < 2:
+        raise UserError(f"'{run_dir}' holds fewer than two frames in [{t0:g}, {t1:g}] s; "
+                        f"choose a window inside the run.")
+    first, last = (io.read_snapshot(frames[k]) for k in (inside[0], inside[-1]))
+
+    def upstream(s) -> int:
+        return int(np.count_nonzero((s["kind"] == FLUID) & (s["pos"][:, 0] < x_line)))
+
+    dt = float(last["t"] - first["t"])
+    q_crest = -(upstream(last) - upstream(first)) * float(first["d"]) ** 2 / dt
+    rows = [r for r in io.read_log(run_dir) if first["t"] - 1e-9 <= r["t"] <= last["t"] + 1e-9]
+    head = np.array([r.get("head", np.nan) for r in rows], float)
+    head = head[np.isfinite(head)]
+    h = float(head.mean()) if len(head) else float("nan")
+    return {"t0": float(first["t"]), "t1": float(last["t"]), "q": q, "q_crest": q_crest,
+            "storage": q_crest - q, "dlevel": (q - q_crest) * dt / L, "head": h,
+            "head_std": float(head.std()) if len(head) else float("nan"),
+            "rating": q_crest / h ** 1.5 if h > 0 else float("nan")}
+
+
 #: steady state: the window (s) over which the head and the outflow are judged
 STEADY_WINDOW = 1.0
 #: steady state: largest change of the mean head between the two halves of the window. The tank
@@ -1036,6 +1086,10 @@ def finalize(out, cfg: Config, summary) -> str:
         qd = crest_discharge(out, window)["q"]
         lines.append(f"discharge over the crest in [{window[0]:.3g}, {window[1]:.3g}] s: {qd:.4f} m^2/s "
                      f"(q = {cfg.q:g}, {qd / cfg.q - 1:+.1%})")
+        b = discharge_budget(out, window)
+        lines.append(f"of it the tank's storage: {b['storage'] / cfg.q:+.1%} of q (its mean level "
+                     f"{'fell' if b['dlevel'] < 0 else 'rose'} {abs(b['dlevel']) * 1e3:.1f} mm); the crest's rating "
+                     f"q_crest / H^1.5 = {b['rating']:.3f} m^0.5/s at the mean head H = {b['head']:.4f} m")
     except UserError as exc:
         lines.append(f"no discharge estimate: {exc}")
     try:
