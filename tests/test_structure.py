@@ -169,6 +169,26 @@ def test_moving_wall_follows_the_snapshot_time(tmp_path):
     assert scene.background.ground_y == 0.0                      # the outflow level
 
 
+def test_a_rising_wall_is_drawn_down_to_the_ground():
+    """The piston's body reaches the ground (no hollow under the tank); the fixed walls keep their polygons;
+    without the rule (the bare moved polygon) the piston's body ends its thickness under its face."""
+    from mistviz.geometry.structure import wall_bodies
+    from sim.cases import get_case
+
+    mod = get_case("falling_water")
+    setup = mod.build(mod.Config(d=0.02, tank_depth=0.4, t_end=1.0))
+    walls = {"ground_y": 0.0, "walls": setup.walls}
+    bodies = wall_bodies(walls, 0.5)
+    by_name = dict(zip([w.name for w in setup.walls], bodies))
+    piston = {w.name: w for w in setup.walls}["piston"]
+    assert by_name["piston"][0][:, 1].min() == 0.0
+    assert by_name["piston"][0][:, 1].max() == pytest.approx(piston.face[0, 1] + 0.5 * piston.velocity[1])
+    assert piston.at(0.5).polygon[:, 1].min() > 0.05             # what the bare polygon would leave open
+    for w in setup.walls:
+        if w.name != "piston":
+            np.testing.assert_array_equal(by_name[w.name][0], w.polygon)
+
+
 @pytest.mark.parametrize("backend", ["raster", pytest.param("povray", marks=needs_povray)])
 def test_vtu_without_walls_file_falls_back_to_the_wall_particles(tmp_path, backend):
     from mistviz.build import build_scene

@@ -4,7 +4,8 @@ Where the walls come from
 -------------------------
 1. The run folder's ``walls.json`` (:func:`sim.io.read_walls`): each wall's
    solid polygon as the case drew it, moved to the snapshot's time (a piston
-   rises at its ``velocity``).
+   rises at its ``velocity``; a rising wall is drawn down to the ground,
+   :func:`wall_bodies`).
 2. Without that file (a VTU or CSV of another solver, or a run of an older
    version): the wall and dummy particles (kind 1 and 2) themselves. Their
    coverage outline (:func:`mistviz.geometry.outline.fluid_outline` applied
@@ -98,8 +99,22 @@ def load_walls(walls) -> dict | None:
 
 
 def wall_bodies(walls: dict, t: float = 0.0) -> list:
-    """The walls' polygons at time ``t`` as bodies ``(exterior, [])`` (counter-clockwise)."""
-    return [(w.at(t).polygon, []) for w in walls["walls"]]
+    """The walls' polygons at time ``t`` as bodies ``(exterior, [])`` (counter-clockwise).
+
+    A wall that rises (a piston, ``velocity`` with an upward part) is drawn
+    from its face down to the ground (``ground_y``) when the ground lies
+    below it: the room it rises from is part of the structure, not a hollow
+    open to the viewer under the tank.
+    """
+    ground = walls.get("ground_y")
+    bodies = []
+    for w in walls["walls"]:
+        poly = np.array(w.at(t).polygon, dtype=np.float64)
+        if ground is not None and w.velocity[1] > 0:
+            low = poly[:, 1] <= poly[:, 1].min() + 1e-12
+            poly[low, 1] = np.minimum(poly[low, 1], float(ground))
+        bodies.append((poly, []))
+    return bodies
 
 
 def particle_bodies(pos: np.ndarray, kind: np.ndarray, d: float) -> list:
