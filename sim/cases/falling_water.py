@@ -164,6 +164,31 @@ t = 2 s 1.13x the wall time per simulated second, the model's kernels 9-10
 % of the forced steps; paper preset at t = 0.68 s (16.9k particles) 1.07x,
 kernels 12 %.
 
+Why the default Tu sheds no drops from the paper preset's nappe: turbulence
+breaks a free surface into drops only where its kinetic energy beats the
+surface's stabilising forces (Brocchini and Peregrine 2001); in a falling
+sheet gravity does not hold the surface, so surface tension decides, through
+the Weber number of the eddies ``We = rho q'^2 L / (2 sigma)`` (``q'^2 = 2
+u'^2`` in the plane, ``L`` the integral length). With ``L = 0.5 H_d = 4
+cm`` and ``u' = Tu U_c``: We = 0.08 at the default 1.5 %, 0.31 at 3 %, 2.2 at
+8 %, and 1 at Tu = 5.4 %; smaller eddies carry less energy against a
+stronger capillary pressure. So at approach-flow intensities measured on
+overfalls (0-3 %) the nappe leaves the crest with a connected surface, as
+Horeni's and Castillo et al.'s break-up lengths (1.7-2.3 m, beyond this
+0.6 m fall) also say; a Tu that shed drops right below the crest would be
+three to four times the measured values.
+
+Discharge over the crest and the tank's storage (:func:`discharge_budget`):
+the piston supplies exactly ``q``, so a window's crest discharge above or
+below ``q`` is water the tank releases or stores while its level moves. The
+paper preset's tank (0.8 m long) sloshes with a period near 1 s (its first
+mode, ``2 L / sqrt(g L / pi)`` = 1.0 s in deep water) and settles over a
+time ``L / (dq / dH) = 2 L H / (3 q)`` = 0.9 s, so the mean over [1.5, 3] s
+carries a storage term of a few per cent that differs between runs that
+differ only by rounding (laminar: -0.2 % with one preconditioner, +2.8 %
+with another). The crest's own behaviour is its rating ``q_crest / H^1.5``
+at the mean head, which the run's summary prints beside the storage term.
+
 Preset ``paper_ko``: the paper preset with the MPS of the paper's time
 (Koshizuka and Oka 1996): weight ``re / r - 1``, the standard gradient with
 the minimum-pressure shift, the density-only PPE source, walls as PPE
@@ -250,6 +275,8 @@ pressures: a temporal analysis in the nappe flow case, J. Hydraul. Res.
 53(1) (2015) 101-118.
 I. Nezu and H. Nakagawa, Turbulence in open-channel flows, IAHR Monograph,
 Balkema (1993).
+M. Brocchini and D. H. Peregrine, The dynamics of strong turbulence at free
+surfaces. Part 1. Description, J. Fluid Mech. 449 (2001) 225-254.
 S. Koshizuka and Y. Oka, Moving-particle semi-implicit method for
 fragmentation of incompressible fluid, Nucl. Sci. Eng. 123 (1996) 421-434.
 U.S. Army Corps of Engineers, Hydraulic Design Criteria, sheets 111-2/1 to
