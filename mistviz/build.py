@@ -27,12 +27,17 @@ Layers (:data:`mistviz.scene.LAYERS`), each computed only when asked for:
              one). ``BeadParams(rule="all")``: on every surface particle, as
              the paper.
 ``mist``     VolumeLayer "mist": the SPS clouds of the isolated particles
-             (label 2) in ``mist_rows`` rows, as a droplet number density
+             (label 2) in ``mist_rows`` = 9 rows, as a droplet number density
              (1/m^3) and weighted splat points (at most ``mist_points`` = 256
              per cloud and row), material MIST; built only when
-             the snapshot has isolated particles. Without a mist file the
-             Gaussian fallback of :mod:`mistviz.geometry.mist` is used and a
-             warning says so.
+             the snapshot has isolated particles. In a run
+             (:func:`scene_for_run`) each row is a place of its own across the
+             span and holds the clouds of the run's event stream a delay of
+             its own earlier (:func:`stream_clouds`): the mist of many
+             independent breakup events, not copies of one; a lone snapshot
+             (or ``mist_delay = 0``, the paper look) puts every cloud in every
+             row. Without a mist file the Gaussian fallback of
+             :mod:`mistviz.geometry.mist` is used and a warning says so.
 
 A layer with nothing in it (no surface particles, no isolated ones) is left
 out of ``Scene.meshes`` / ``spheres`` / ``volumes``; ``Scene.layers`` lists the
@@ -154,7 +159,14 @@ class SceneConfig:
     layers : names from :data:`mistviz.scene.LAYERS`.
     depth_factor : slab depth in particle diameters (the paper: 40).
     bead_rows : beads per surface particle across the depth.
-    mist_rows : mist clouds per isolated particle across the depth (paper: 4).
+    mist_rows : places across the depth where an isolated particle's line of
+        water breaks up, each with its own cloud (the paper: 4 copies of one);
+        9 = 40 / 4.5, the Rayleigh-Plateau spacing of 4.5 d
+        (:mod:`mistviz.geometry.mist`, "Across the span").
+    mist_delay : in a run (:func:`scene_for_run`), row ``k`` draws the clouds of
+        the run's event stream ``tau_k`` earlier, ``tau_k`` a seeded permutation
+        of ``k * mist_delay / mist_rows`` (:func:`stream_clouds`); 0: every row
+        the same clouds, as the paper.
     seed : seed of the bead jitter and of the mist subsets.
     grid_spacing : mist grid spacing (m); None: at least d/2, at most 2^21 nodes.
     camera : a :class:`Camera`; None for the view's default.
@@ -176,7 +188,8 @@ class SceneConfig:
     layers: tuple[str, ...] = LAYERS
     depth_factor: float = 40.0
     bead_rows: int = 8
-    mist_rows: int = 4
+    mist_rows: int = 9
+    mist_delay: float = 0.5
     seed: int = 0
     grid_spacing: float | None = None
     camera: Camera | None = None
@@ -193,6 +206,8 @@ class SceneConfig:
         object.__setattr__(self, "layers", _layers(self.layers))
         if self.depth_factor <= 0 or self.bead_rows < 1 or self.mist_rows < 1 or self.mist_points < 1:
             raise UserError("depth_factor must be positive and bead_rows, mist_rows, mist_points at least 1.")
+        if not (np.isfinite(self.mist_delay) and self.mist_delay >= 0):
+            raise UserError(f"mist_delay must be 0 s or more, not {self.mist_delay}.")
         if self.view not in VIEWS:
             raise UserError(f"Unknown view {self.view!r}; choose from {', '.join(VIEWS)}.")
         if self.background not in BACKGROUNDS:
@@ -334,6 +349,7 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
         c = np.concatenate(c)
         if len(c):
             spheres.append(SphereLayer("beads", c, 0.5 * d, WATER))
+    c_row, c_water = None, None
     if clouds is not None:
         c_pos = np.asarray(clouds["pos"], dtype=np.float64).reshape(-1, 2)
         ok = np.isfinite(c_pos).all(axis=1)
@@ -342,6 +358,9 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
         c_age = np.asarray(clouds["age"], dtype=np.float64).reshape(-1)[ok]
         c_w = np.asarray(clouds["weight"], dtype=np.float64).reshape(-1)[ok]
         c_birth = np.asarray(clouds["birth"], dtype=np.float64).reshape(-1, 2)[ok]
+        if clouds.get("row") is not None:
+            c_row = np.asarray(clouds["row"], dtype=np.int64).reshape(-1)[ok]
+            c_water = clouds.get("water")
     else:
         c_pos, c_id = pos[iso], data["id"][iso]
         c_age = data["iso_age"][iso]
@@ -350,22 +369,40 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
     if "mist" in layers and len(c_pos):
         from .geometry import mist as gm
 
+        # one group of clouds per row of its own moment (stream_clouds), else one for all rows
+        if c_row is None:
+            groups = [(np.arange(len(c_pos)), None, pos[water])]
+        else:
+            if np.any((c_row < 0) | (c_row >= mist_rows)):
+                raise UserError(f"The clouds name rows outside 0 to {mist_rows - 1}; build them with the "
+                                f"scene's mist_rows.")
+            groups = [(np.flatnonzero(c_row == k), k,
+                       pos[water] if c_water is None or c_water[k] is None else c_water[k])
+                      for k in np.unique(c_row)]
+        cw = (lambda g: None) if c_w is None else (lambda g: c_w[g])
+        parts = []
         if mist is None:
             warnings.warn("No mist file given: the mist of the isolated particles is the Gaussian "
                           "fallback (mistviz.geometry.mist); give mist.npz for the SPS clouds.",
                           UserWarning, stacklevel=2)
-            pts, w = gm.fallback_clouds(c_pos, c_age, c_id, d=d, depth=depth,
-                                        rows=mist_rows, seed=seed, points_per_cloud=mist_points,
-                                        cloud_weight=c_w)
+            for g, k, _ in groups:
+                parts.append(gm.fallback_clouds(c_pos[g], c_age[g], c_id[g], d=d, depth=depth,
+                                                rows=mist_rows, seed=seed, points_per_cloud=mist_points,
+                                                cloud_weight=cw(g), row=None if k is None else np.full(len(g), k)))
             d_m = gm.FALLBACK_D_M
         else:
             md = gm.load_mist(mist)
             vx = data["vel"][water, 0].sum() if water.any() else 0.0
-            pts, w, _ = gm.place_clouds(c_pos, c_age, c_id, md, depth=depth,
-                                        rows=mist_rows, seed=seed, points_per_cloud=mist_points,
-                                        flow_sign=1.0 if vx >= 0 else -1.0, water_pos=pos[water],
-                                        extent=(d, d), birth_pos=c_birth, cloud_weight=c_w)
+            for g, k, wp in groups:
+                parts.append(gm.place_clouds(c_pos[g], c_age[g], c_id[g], md, depth=depth,
+                                             rows=mist_rows, seed=seed, points_per_cloud=mist_points,
+                                             flow_sign=1.0 if vx >= 0 else -1.0, water_pos=wp,
+                                             extent=(d, d), birth_pos=None if c_birth is None else c_birth[g],
+                                             cloud_weight=cw(g),
+                                             row=None if k is None else np.full(len(g), k))[:2])
             d_m = md["d_m"]
+        pts = np.concatenate([p for p, _ in parts])
+        w = np.concatenate([x for _, x in parts])
         if len(pts):
             dens, origin, s = gm.density_grid(pts, w, spacing=grid_spacing, min_spacing=0.5 * d)
             volumes.append(VolumeLayer("mist", dens, origin, (s, s, s), MIST, points=pts, weights=w,
@@ -561,7 +598,7 @@ def _paper_look() -> SceneConfig:
 
     return SceneConfig(outline_params=OutlineParams(method="coverage", smooth=0.0, simplify=0.02),
                        fragment_params=FragmentParams(rows=0, ragged=0.0), bead_params=BeadParams(rule="all"),
-                       bead_rows=8)
+                       bead_rows=8, mist_rows=4, mist_delay=0.0)
 
 
 #: the named looks, presets of :class:`SceneConfig` (:func:`look_config`):
@@ -574,7 +611,8 @@ def _paper_look() -> SceneConfig:
 #: look, which the default now is).
 #: ``paper``: the look of Gotoh et al. (2003): an outline that follows the
 #: particles (isotropic 0.6 d kernel, no smoothing), every body extruded
-#: over the whole depth, 8 rows of beads on every surface particle.
+#: over the whole depth, 8 rows of beads on every surface particle, the
+#: mist of each isolated particle in 4 rows, copies of one cloud.
 LOOKS = ("default", "paper", "glassy")
 
 
@@ -632,23 +670,28 @@ def scene_for_run(run_dir, frame="last", **kw) -> Scene:
         w = run_dir / WALLS_FILE
         kw["walls"] = w if w.is_file() else None
     if "clouds" not in kw:
-        kw["clouds"] = run_clouds(frames, i)
+        cfg = kw.get("config") or SceneConfig()
+        opts = {k: v for k, v in kw.items() if k in {f.name for f in dataclasses.fields(SceneConfig)}}
+        cfg = cfg.replace(**opts) if opts else cfg
+        kw["clouds"] = stream_clouds(frames, i, rows=cfg.mist_rows, delay=cfg.mist_delay, seed=cfg.seed)
     return build_scene(frames[i], **kw)
 
 
 @functools.lru_cache(maxsize=512)
 def _isolation(path: str, mtime_ns: int):
-    """(t, id, isolated, iso_age, iso_pos, pos, vel) of one snapshot file, cached per file version."""
+    """(t, id, isolated, iso_age, iso_pos, pos, vel, water) of one snapshot file, cached
+    per file version; ``water``: the places of its bulk and surface particles."""
     from sim.io import read_snapshot
 
     z = read_snapshot(path)
-    iso = (np.asarray(z["kind"]) == FLUID) & (np.asarray(z["label"]) == ISOLATED)
+    fl, lab = np.asarray(z["kind"]) == FLUID, np.asarray(z["label"])
+    iso = fl & (lab == ISOLATED)
     n = len(z["id"])
     ip = np.asarray(z["iso_pos"], dtype=np.float64).reshape(n, 2) if "iso_pos" in z else np.full((n, 2), np.nan)
     pos = np.asarray(z["pos"], dtype=np.float64).reshape(n, 2)
     vel = np.asarray(z["vel"], dtype=np.float64).reshape(n, 2) if "vel" in z else np.zeros((n, 2))
     return (float(z["t"]), np.asarray(z["id"], dtype=np.int64), iso,
-            np.asarray(z["iso_age"], dtype=np.float64), ip, pos, vel)
+            np.asarray(z["iso_age"], dtype=np.float64), ip, pos, vel, pos[fl & ((lab == BULK) | (lab == SURFACE))])
 
 
 def run_clouds(frames, i: int, *, gap: float | None = None, fade: float | None = None) -> dict | None:
@@ -702,10 +745,74 @@ def run_clouds(frames, i: int, *, gap: float | None = None, fade: float | None =
         at = order[np.clip(np.searchsorted(ids[order], cid[sel]), 0, len(ids) - 1)]
         birth[sel] = ip[at]
         where[sel] = pos[at]
-    _, ids, _, _, _, pos, _ = rows[i - j0]
+    ids, pos = rows[i - j0][1], rows[i - j0][5]
     if len(ids) and len(cid):
         order = np.argsort(ids, kind="stable")
         at = order[np.clip(np.searchsorted(ids[order], cid), 0, len(ids) - 1)]
         here = ids[at] == cid
         where[here] = pos[at[here]]
     return {"id": cid, "age": age, "weight": weight, "birth": birth, "pos": where}
+
+
+def stream_clouds(frames, i: int, *, rows: int, delay: float, seed: int = 0, gap: float | None = None,
+                  fade: float | None = None) -> dict | None:
+    """The mist clouds of frame ``i`` of a run across the span: row ``k`` holds the
+    clouds of the run's event stream ``tau_k`` earlier
+    (:func:`mistviz.geometry.mist.row_delays`; :mod:`mistviz.geometry.mist`, "Across
+    the span").
+
+    Row ``k`` takes :func:`run_clouds` of the frame whose time is nearest
+    ``t_i - tau_k`` (none when that lies more than half a frame before the
+    run's first frame), with the places of that frame's water for the side
+    of each cloud. In a movie each row then runs as the run does, one frame
+    behind another by a fixed number of frames, so no row blinks where
+    :func:`run_clouds` does not. ``delay = 0``: :func:`run_clouds` of frame
+    ``i`` in every row (no ``row`` key), as the paper.
+
+    Returns the ``clouds`` of :func:`build_scene` with ``row`` (C,) and
+    ``water`` (a (W, 2) array per row, None for a row without clouds), or None
+    when the snapshots lack the isolation fields.
+    """
+    from .geometry.mist import row_delays
+
+    if delay == 0:
+        return run_clouds(frames, i, gap=gap, fade=fade)
+    frames = [Path(f) for f in frames]
+
+    def info(j):
+        f = frames[j]
+        return _isolation(str(f), f.stat().st_mtime_ns)
+
+    try:
+        t_i = info(i)[0]
+        t_first = info(0)[0]
+        spacing = info(1)[0] - t_first if len(frames) > 1 else 0.0
+    except (KeyError, ValueError, OSError):
+        return None
+    taus = row_delays(rows, delay, seed)
+    out = {k: [] for k in ("id", "age", "weight", "birth", "pos", "row")}
+    water = [None] * rows
+    done: dict[int, dict | None] = {}
+    for k, tau in enumerate(taus):
+        target = t_i - tau
+        j = i
+        while j > 0 and info(j - 1)[0] >= target - 0.5 * (info(j)[0] - info(j - 1)[0]):
+            j -= 1
+        if target < t_first - 0.5 * spacing - 1e-9:
+            continue                                   # before the run began: no mist there yet
+        if j not in done:
+            done[j] = run_clouds(frames, j, gap=gap, fade=fade)
+        c = done[j]
+        if c is None:
+            return None
+        for key in ("id", "age", "weight", "birth", "pos"):
+            out[key].append(np.asarray(c[key]))
+        out["row"].append(np.full(len(c["id"]), k, dtype=np.int64))
+        water[k] = info(j)[7]
+    if not out["id"]:
+        return {"id": np.zeros(0, np.int64), "age": np.zeros(0), "weight": np.zeros(0),
+                "birth": np.zeros((0, 2)), "pos": np.zeros((0, 2)), "row": np.zeros(0, np.int64),
+                "water": water}
+    res = {key: np.concatenate(v) for key, v in out.items()}
+    res["water"] = water
+    return res

@@ -443,7 +443,7 @@ def test_a_cloud_lives_on_through_a_brief_rejoin(tmp_path):
             c = run_clouds(frames, i)
             assert len(c["id"]) == 1 and c["weight"][0] == 1.0, (i, c)
             ages.append(float(c["age"][0]))
-            drawn.append(_drop_cloud(scene_for_run(run, frame=i, layers=("mist",))))
+            drawn.append(_drop_cloud(scene_for_run(run, frame=i, layers=("mist",), mist_delay=0.0)))
             old.append(_drop_cloud(scene_for_run(run, frame=i, layers=("mist",), clouds=None)))
     assert np.allclose(ages, 0.005 + DT * np.arange(REJOIN_FRAMES - 1), atol=1e-9), ages
     n, r = np.array(drawn).T
@@ -474,3 +474,45 @@ def test_a_cloud_that_rejoins_for_good_fades_out():
     assert np.allclose(w, expect), (w, expect)
     assert times[10] - times[2] > REJOIN_GAP
     assert abs(cloud_tracks(times, ids, iso, age, 11)[1][0] - DT) < 1e-12
+
+
+def test_each_row_of_the_mist_replays_the_run_a_fixed_number_of_frames_behind(tmp_path):
+    """stream_clouds: row k of frame i holds exactly run_clouds of frame i - n_k,
+    n_k = tau_k / DT (row_delays), and of frame i + 1 those of frame i + 1 - n_k,
+    so each row runs as smoothly as the run; rows that would reach back before
+    the first frame are empty. A row with a wrong delay (all rows the same moment,
+    the paper's copies) breaks the first check."""
+    from mistviz.build import run_clouds, stream_clouds
+    from mistviz.geometry.mist import row_delays
+    from sim.io import list_frames
+
+    run = tmp_path / "long"
+    run.mkdir()
+    F = 30
+    for i in range(F):
+        s = steady_state(DT * i)
+        k = int(np.flatnonzero(s.label == ISOLATED)[0])
+        s.id[k] = 20_000 + i // 4          # a new drop every 4 frames, 4 frames old at most
+        s.iso_age[k] = DT * (i % 4) + 0.005
+        write_snapshot(run / f"frame_{i:05d}.npz", s)
+    frames = list_frames(run)
+    taus = row_delays(9, 0.5)
+    lag = np.rint(taus / DT).astype(int)
+
+    def rows_of(c, rows):
+        return [sorted(zip(c["id"][c["row"] == r].tolist(), np.round(c["age"][c["row"] == r], 9).tolist()))
+                for r in range(rows)]
+
+    def want(i):
+        return [sorted(zip(run_clouds(frames, i - n)["id"].tolist(),
+                           np.round(run_clouds(frames, i - n)["age"], 9).tolist())) if i - n >= 0 else []
+                for n in lag]
+
+    for i in (12, 13, 29):
+        got = rows_of(stream_clouds(frames, i, rows=9, delay=0.5), 9)
+        assert got == want(i), (i, got, want(i))
+        assert sum(len(g) > 0 for g in got) == int(np.count_nonzero(lag <= i))
+    copies = run_clouds(frames, 29)
+    same = [sorted(zip(copies["id"].tolist(), np.round(copies["age"], 9).tolist()))] * 9
+    assert same != want(29)                                  # the check fails on the paper's copies
+    assert len({tuple(w) for w in want(29)}) >= 5            # the rows hold different events

@@ -483,7 +483,7 @@ def test_mist_grid_holds_every_droplet_and_clouds_sit_on_their_particles():
 
     snap = jet_with_mist()
     mist = synthetic_mist(N=300, weight=30.0)
-    sc = build_scene(snap, mist=mist, layers=("mist",), mist_points=100)
+    sc = build_scene(snap, mist=mist, layers=("mist",), mist_points=100, mist_rows=4)
     v = sc.volumes[0]
     n_iso = int((snap["label"] == 2).sum())
     represented = n_iso * 4 * 300 * 30.0                       # each row: one cloud of N * weight
@@ -542,7 +542,7 @@ def test_without_mist_file_gaussian_fallback_grows_as_sqrt_age():
 
     snap = jet_with_mist(ages=(0.0, 0.1, 0.4))
     with pytest.warns(UserWarning, match="fallback"):
-        v = build_scene(snap, layers=("mist",), mist_points=400).volumes[0]
+        v = build_scene(snap, layers=("mist",), mist_points=400, mist_rows=4).volumes[0]
     clouds = v.points.reshape(4, 4, 400, 3)
     s = [np.mean([_spread(r) for r in c]) for c in clouds]
     assert s[0] < 1e-12
@@ -663,7 +663,15 @@ def test_scene_for_run_finds_frames_and_mist(tmp_path):
         warnings.simplefilter("error")                           # the mist file is found: no fallback
         sc = scene_for_run(tmp_path, frame=1, layers=("mist",))
     assert sc.t == pytest.approx(0.1)
-    assert sc.volumes[0].weights.sum() == pytest.approx(3 * 4 * 300 * 30.0)
+    # 3 isolated particles, one cloud of N * weight in each row whose delay reaches back
+    # no more than half a frame before the first frame (stream_clouds): 3 of the 9 rows
+    from mistviz.geometry.mist import row_delays
+
+    n_rows = int(np.count_nonzero(row_delays(9, 0.5) <= 0.1 + 0.05))
+    assert n_rows == 3
+    assert sc.volumes[0].weights.sum() == pytest.approx(3 * n_rows * 300 * 30.0)
+    sc4 = scene_for_run(tmp_path, frame=1, layers=("mist",), mist_rows=4, mist_delay=0.0)
+    assert sc4.volumes[0].weights.sum() == pytest.approx(3 * 4 * 300 * 30.0)    # the paper's copies
     with pytest.raises(UserError, match="out of range"):
         scene_for_run(tmp_path, frame=7)
     with pytest.raises(UserError, match="no frames"):

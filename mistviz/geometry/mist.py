@@ -28,9 +28,10 @@ Cloud of one isolated particle
    ``sim.mist.io.jet_to_plane``); each row's cloud is mirrored in ``z`` or not
    at random (step 6), which the spanwise symmetry of the model allows.
 4. Centre: the cloud is shifted so that its centre of mass is the particle.
-5. Rows: the cloud is placed in ``rows`` rows across the slab (default 4),
-   row ``k`` at ``z_k = -D/2 + (k + 1/2) D / rows`` plus a jitter of up to a
-   quarter of the row spacing.
+5. Rows: the cloud is placed in ``rows`` rows across the slab (the scene's
+   default 9, see "Across the span"), row ``k`` at ``z_k = -D/2 + (k + 1/2)
+   D / rows`` plus a jitter of up to a quarter of the row spacing: in every
+   row (``row=None``, the paper's copies), or in its own row only (``row``).
 6. Subset: at most ``points_per_cloud`` mist particles per row, a window of a
    fixed seeded permutation of the cloud, whose start (and a mirror in z) is
    drawn from a hash of the particle id, the row and the seed, never from the
@@ -47,11 +48,54 @@ Cloud of one isolated particle
    of the broken jet read as white bars.) Drawn from the same hash of id,
    row and point as step 6, so it does not flicker either.
 
+Across the span
+---------------
+An isolated particle of the 2D run is a line of water across the whole
+slab (depth ``D = 40 d``), and so is each of its breakup events. A real line
+does not break at once: a ligament of diameter ``d`` breaks into drops
+at the fastest-growing Rayleigh-Plateau wavelength, ``lambda = 4.51 d``
+(Rayleigh 1878; Eggers and Villermaux 2008, section V), and the places of
+the break along it are independent of each other beyond about ``lambda``. The
+mist of one 2D event is therefore that of ``D / lambda`` (40 / 4.51, about
+9: the default ``rows``) independent events, each at its own place across the
+span and with its own phase, not four copies of one cloud, which the
+paper's rendering drew and which read as puffs in rows of four. The 2D run
+stands in for each of those places: the flow being steady in the mean,
+the breakup history at a place across the span is, statistically, that of
+the run at another moment. So in a run (:func:`mistviz.build.stream_clouds`)
+row ``k`` holds the clouds that the run's event stream had ``tau_k`` earlier
+(:func:`row_delays`: a seeded permutation of ``k * delay / rows``, delay
+0.5 s, so rows 0.056 s apart; a cloud lasts 0.05 to 0.25 s, so in the quick
+preset's run a cloud is seen in two or three rows, each time at another age,
+place along the jet and place across the span), at the places, ages and sides they had then:
+each is a real state of the simulation, the mist of a whole event stream
+(the births of the last half second along the jet's path) is drawn at
+once, and in a movie every row runs as smoothly as the run itself. The
+mass then grows downwards as in the paper (Fig. 4: "after breakup a mass
+of mist covers the water sheet; white, cloud-like masses grow as the jet
+falls"), because a place below the breakup holds the clouds of every
+event born above it, older and more spread the farther down. Each cloud
+keeps its physical droplet count (step 6), so a scene of ``rows`` rows
+holds ``rows`` clouds' worth of droplets per event.
+
+Why not a wider cloud instead: at the ages a cloud reaches on the jet
+(under 0.2 s) the SPS cloud is 2.5 to 6 mm across, and the turbulent
+diffusion of the air layer entrained by the jet, ``K = kappa u* lam delta``
+(the mixing length's outer limit times ``u*``; with ``u* = 0.17 m/s``, ``delta
+= 2.2 cm`` of the fastest source class, ``K = 1.4e-4 m^2/s``) spreads it by
+``sqrt(2 K a)`` = 7 mm at most: both below the splat kernel (two grid
+spacings, 1 cm at ``d = 1 cm``), so widening the clouds by either does not
+change the picture; the number and places of the events do.
+
 Fallback without ``mist.npz``: an isotropic Gaussian cloud (:func:`fallback_clouds`)
 of standard deviation ``sqrt(2 K a)`` per axis, ``K = 5e-4 m^2/s`` (a turbulent
 diffusivity of the order ``0.1 u* delta`` of the paper's boundary layer),
 holding the droplets of one particle's volume, ``(d / d_m)^3`` with
 ``d_m = 0.2 mm`` (15,625 for the paper's d = 5 mm); a warning says so.
+
+References: Rayleigh, Lord (1878), On the instability of jets, Proc. London
+Math. Soc. 10, 4-13. Eggers J., Villermaux E. (2008), Physics of liquid jets,
+Rep. Prog. Phys. 71, 036601. Gotoh H. et al. (2003), see :mod:`sim.mist.model`.
 
 Density grid: each weighted point is splatted on the nodes ``origin + (i, j,
 k) * spacing`` with a normalised Gaussian whose width follows the spread of
@@ -83,7 +127,7 @@ SPLAT_SCALE = 2.0             # kernel sigma per k-th neighbour distance
 SPLAT_MIN_CELLS = 2.0         # kernel sigma bounds in grid spacings
 SPLAT_MAX_CELLS = 6.0
 SPLAT_CUT = 3.0               # kernel radius in sigmas
-_S_ROW, _S_START, _S_FLIP, _S_PERM, _S_FB, _S_EXT = 21, 22, 23, 24, 25, 26
+_S_ROW, _S_START, _S_FLIP, _S_PERM, _S_FB, _S_EXT, _S_DELAY = 21, 22, 23, 24, 25, 26, 27
 
 
 def load_mist(source) -> dict:
@@ -181,15 +225,27 @@ def front_side(iso_pos: np.ndarray, water_pos: np.ndarray, n_up: np.ndarray) -> 
     return (iso_pos - water_pos[j]) @ n_up >= 0.0
 
 
-def _rows_z(ids, rows, depth, seed):
-    k = np.arange(rows)[None, :]
+def _rows_z(ids, rows, depth, seed, k=None):
+    k = np.arange(rows)[None, :] if k is None else k
     dz = depth / rows
     return -0.5 * depth + (k + 0.5) * dz + 0.25 * dz * (2 * uniform(seed, _S_ROW, ids[:, None], k) - 1)
 
 
+def row_delays(rows: int, delay: float, seed: int = 0) -> np.ndarray:
+    """The delay (s) of each row's event stream (module docstring, "Across the span"):
+    ``delay * pi(k) / rows`` for a permutation ``pi`` of the rows keyed by ``seed``,
+    so that neighbouring rows do not replay neighbouring moments; zeros for
+    ``delay = 0`` (every row the same moment, as the paper)."""
+    if rows < 1 or not delay >= 0:
+        raise UserError("The mist needs at least one row and a delay of 0 s or more; fix mist_rows or mist_delay.")
+    k = np.arange(rows)
+    rank = np.argsort(np.argsort(uniform(seed, _S_DELAY, k), kind="stable"), kind="stable")
+    return float(delay) * rank / rows
+
+
 def place_clouds(iso_pos, iso_age, iso_id, mist: dict, *, depth: float, rows: int = 4, seed: int = 0,
                  points_per_cloud: int = 256, flow_sign: float = 1.0, water_pos=None, extent=None,
-                 birth_pos=None, cloud_weight=None):
+                 birth_pos=None, cloud_weight=None, row=None):
     """Mist points of all isolated particles (module docstring, steps 0-7).
 
     Parameters
@@ -207,6 +263,9 @@ def place_clouds(iso_pos, iso_age, iso_id, mist: dict, *, depth: float, rows: in
         its current place.
     cloud_weight : (I,) factors of each cloud's droplets (a cloud fading out,
         :func:`cloud_tracks`); None: 1.
+    row : (I,) the one row (0 to ``rows - 1``) of each cloud, a breakup event
+        at its own place across the span (:func:`mistviz.build.stream_clouds`);
+        None: every cloud in every row (the paper's copies).
 
     Returns
     -------
@@ -254,8 +313,13 @@ def place_clouds(iso_pos, iso_age, iso_id, mist: dict, *, depth: float, rows: in
         f = (a - ages[k0]) / (ages[k0 + 1] - ages[k0])
     k1 = np.minimum(k0 + 1, K - 1)
     perm = np.argsort(uniform(seed, _S_PERM, np.arange(N)), kind="stable")
-    r = np.arange(rows)
-    start = np.floor(uniform(seed, _S_START, ids[:, None], r[None, :]) * N).astype(np.int64)  # (I, rows)
+    if row is None:
+        r = np.broadcast_to(np.arange(rows)[None, :], (I, rows))                            # (I, rows)
+    else:
+        r = np.asarray(row, dtype=np.int64).reshape(I, 1)
+        if np.any((r < 0) | (r >= rows)):
+            raise UserError(f"A mist cloud's row must lie in 0 to {rows - 1}; give rows that the slab has.")
+    start = np.floor(uniform(seed, _S_START, ids[:, None], r) * N).astype(np.int64)      # (I, R)
     idx = perm[(start[:, :, None] + np.arange(m)[None, None, :]) % N]                      # (I, rows, m)
     side = np.where(front, 0, 1)[:, None, None]
     cc = cls[:, None, None]
@@ -268,14 +332,14 @@ def place_clouds(iso_pos, iso_age, iso_id, mist: dict, *, depth: float, rows: in
     centre = Pz.sum(axis=2, keepdims=True) / np.maximum(cnt, 1)[..., None]
     off = P - centre
     yax = np.where(front[:, None], n_of, -n_of)                                              # (I, 2)
-    flip = np.where(uniform(seed, _S_FLIP, ids[:, None], r[None, :]) < 0.5, 1.0, -1.0)      # (I, rows)
+    flip = np.where(uniform(seed, _S_FLIP, ids[:, None], r) < 0.5, 1.0, -1.0)               # (I, R)
     tx, ty = t_of[:, None, None, 0], t_of[:, None, None, 1]
     x = iso_pos[:, None, None, 0] + off[..., 0] * tx + off[..., 1] * yax[:, None, None, 0]
     y = iso_pos[:, None, None, 1] + off[..., 0] * ty + off[..., 1] * yax[:, None, None, 1]
-    z = _rows_z(ids, rows, depth, seed)[:, :, None] + off[..., 2] * flip[:, :, None]
+    z = _rows_z(ids, rows, depth, seed, r)[:, :, None] + off[..., 2] * flip[:, :, None]
     if extent is not None:
         d_own, dz = float(extent[0]), float(extent[1])
-        key = (ids[:, None, None], r[None, :, None], np.arange(m)[None, None, :])
+        key = (ids[:, None, None], r[:, :, None], np.arange(m)[None, None, :])
         rad = 0.5 * d_own * np.sqrt(uniform(seed, _S_EXT, *key, 0))     # uniform in the disc
         ang = 2.0 * np.pi * uniform(seed, _S_EXT, *key, 1)
         x = x + rad * np.cos(ang)
@@ -290,8 +354,9 @@ def place_clouds(iso_pos, iso_age, iso_id, mist: dict, *, depth: float, rows: in
 
 
 def fallback_clouds(iso_pos, iso_age, iso_id, *, d: float, depth: float, rows: int = 4, seed: int = 0,
-                    points_per_cloud: int = 256, cloud_weight=None):
-    """Isotropic Gaussian clouds for scenes without ``mist.npz`` (module docstring).
+                    points_per_cloud: int = 256, cloud_weight=None, row=None):
+    """Isotropic Gaussian clouds for scenes without ``mist.npz`` (module docstring);
+    ``row`` as in :func:`place_clouds`.
 
     Returns
     -------
@@ -304,12 +369,15 @@ def fallback_clouds(iso_pos, iso_age, iso_id, *, d: float, depth: float, rows: i
     I, m = len(iso_pos), int(points_per_cloud)
     if I == 0:
         return np.zeros((0, 3)), np.zeros(0)
+    r = (np.broadcast_to(np.arange(rows)[None, :], (I, rows)) if row is None
+         else np.asarray(row, dtype=np.int64).reshape(I, 1))
+    R = r.shape[1]
     sd = np.sqrt(2.0 * FALLBACK_DIFFUSIVITY * age)[:, None, None, None]
-    key = (ids[:, None, None, None], np.arange(rows)[None, :, None, None],
+    key = (ids[:, None, None, None], r[:, :, None, None],
            np.arange(m)[None, None, :, None], np.arange(3)[None, None, None, :])
-    off = sd * normal(seed, _S_FB, *key)                                                     # (I, rows, m, 3)
+    off = sd * normal(seed, _S_FB, *key)                                                     # (I, R, m, 3)
     off -= off.mean(axis=2, keepdims=True)
-    z0 = _rows_z(ids, rows, depth, seed)
+    z0 = _rows_z(ids, rows, depth, seed, r)
     pts = np.empty_like(off)
     pts[..., 0] = iso_pos[:, None, None, 0] + off[..., 0]
     pts[..., 1] = iso_pos[:, None, None, 1] + off[..., 1]
@@ -317,7 +385,7 @@ def fallback_clouds(iso_pos, iso_age, iso_id, *, d: float, depth: float, rows: i
     pts = pts.reshape(-1, 3)
     w = np.full(len(pts), (d / FALLBACK_D_M) ** 3 / m)
     if cloud_weight is not None:
-        w = w * np.repeat(np.asarray(cloud_weight, dtype=np.float64).reshape(-1), rows * m)
+        w = w * np.repeat(np.asarray(cloud_weight, dtype=np.float64).reshape(-1), R * m)
     return pts, w
 
 
