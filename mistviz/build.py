@@ -379,7 +379,6 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
             groups = [(np.flatnonzero(c_row == k), k,
                        pos[water] if c_water is None or c_water[k] is None else c_water[k])
                       for k in np.unique(c_row)]
-        cw = (lambda g: None) if c_w is None else (lambda g: c_w[g])
         parts = []
         if mist is None:
             warnings.warn("No mist file given: the mist of the isolated particles is the Gaussian "
@@ -388,7 +387,8 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
             for g, k, _ in groups:
                 parts.append(gm.fallback_clouds(c_pos[g], c_age[g], c_id[g], d=d, depth=depth,
                                                 rows=mist_rows, seed=seed, points_per_cloud=mist_points,
-                                                cloud_weight=cw(g), row=None if k is None else np.full(len(g), k)))
+                                                cloud_weight=None if c_w is None else c_w[g],
+                                                row=None if k is None else np.full(len(g), k)))
             d_m = gm.FALLBACK_D_M
         else:
             md = gm.load_mist(mist)
@@ -398,7 +398,7 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
                                              rows=mist_rows, seed=seed, points_per_cloud=mist_points,
                                              flow_sign=1.0 if vx >= 0 else -1.0, water_pos=wp,
                                              extent=(d, d), birth_pos=None if c_birth is None else c_birth[g],
-                                             cloud_weight=cw(g),
+                                             cloud_weight=None if c_w is None else c_w[g],
                                              row=None if k is None else np.full(len(g), k))[:2])
             d_m = md["d_m"]
         pts = np.concatenate([p for p, _ in parts])
