@@ -118,7 +118,7 @@ def main(argv=None) -> int:
             m = mass_metrics(*mist_images(run_dir, frame, size, out, opts, name))
             lines.append(f"{name:8s} pieces {m['pieces']:3d}   largest {m['largest']:.2f}   growth "
                          f"{m['growth']:.2f}   region {100 * m['fraction']:.1f} % of the image   "
-                         f"{'a mass' if reads_as_mass(m) else 'puffs'}")
+                         f"{'mass' if reads_as_mass(m) else 'puffs'}")
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

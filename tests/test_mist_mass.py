@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mistviz.backends.common import read_png
 from sim.io import list_frames, write_snapshot
 from sim.state import FLUID, ISOLATED, SURFACE, ParticleState
 
@@ -118,3 +119,19 @@ def test_the_mist_of_a_breaking_jet_is_one_mass_that_widens_downwards(stream_run
     assert new["fraction"] > 0.02 and old["fraction"] > 0.02, got
     assert new["pieces"] <= 3 and new["largest"] >= 0.9 and mod.reads_as_mass(new), got   # measured 1, 1.00
     assert not mod.reads_as_mass(old), got        # the check fails on the paper's mist: 3 pieces, 0.54
+
+
+def test_the_gallery_script_reports_both_mists_and_refuses_a_missing_run(stream_run, tmp_path, capsys):
+    mod = _mass_module()
+    np.savez(stream_run / "mist.npz", **sps_like_mist())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert mod.main([str(stream_run), "--quick", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    verdicts = [line.split()[-1] for line in out[1:]]
+    assert [line.split()[0] for line in out[1:]] == ["paper", "default"] and verdicts == ["puffs", "mass"], out
+    assert (tmp_path / "mist_mass.txt").read_text().splitlines() == out
+    assert read_png(tmp_path / "mist_mass_default.png").shape == (mod.QUICK_SIZE[1], mod.QUICK_SIZE[0], 3)
+    rc = mod.main([str(tmp_path / "none"), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "give a run folder" in err[0]
