@@ -66,9 +66,10 @@ the run at another moment. So in a run (:func:`mistviz.build.stream_clouds`)
 row ``k`` holds the clouds that the run's event stream had ``tau_k`` earlier
 (:func:`row_delays`: a seeded permutation of ``k * delay / rows``, delay
 0.5 s, so rows 0.056 s apart; a cloud lasts 0.05 to 0.25 s, so in the quick
-preset's run a cloud is seen in two or three rows, each time at another age,
-place along the jet and place across the span), at the places, ages and sides they had then:
-each is a real state of the simulation, the mist of a whole event stream
+preset's run a particle's cloud is seen in one to five rows, mostly two or
+three, each time at another age, place along the jet and place across the
+span), at the places, ages and sides they had then: each is a real state
+of the simulation, the mist of a whole event stream
 (the births of the last half second along the jet's path) is drawn at
 once, and in a movie every row runs as smoothly as the run itself. The
 mass then grows downwards as in the paper (Fig. 4: "after breakup a mass
@@ -76,7 +77,9 @@ of mist covers the water sheet; white, cloud-like masses grow as the jet
 falls"), because a place below the breakup holds the clouds of every
 event born above it, older and more spread the farther down. Each cloud
 keeps its physical droplet count (step 6), so a scene of ``rows`` rows
-holds ``rows`` clouds' worth of droplets per event.
+holds ``rows`` clouds' worth of droplets per event. A lone snapshot, which
+has no event stream, and ``delay = 0`` (the paper look) put every cloud in
+every row.
 
 Why not a wider cloud instead: at the ages a cloud reaches on the jet
 (under 0.2 s) the SPS cloud is 2.5 to 6 mm across, and the turbulent
