@@ -185,8 +185,8 @@ paper preset's tank (0.8 m long) sloshes with a period near 1 s (its first
 mode, ``2 L / sqrt(g L / pi)`` = 1.0 s in deep water) and settles over a
 time ``L / (dq / dH) = 2 L H / (3 q)`` = 0.9 s, so the mean over [1.5, 3] s
 carries a storage term of a few per cent that differs between runs that
-differ only by rounding (laminar: -0.2 % with one preconditioner, +2.8 %
-with another). The crest's own behaviour is its rating ``q_crest / H^1.5``
+differ only at the solver's tolerance (laminar: -0.2 % with one CG
+preconditioner, +2.8 % with another). The crest's own behaviour is its rating ``q_crest / H^1.5``
 at the mean head, which the run's summary prints beside the storage term.
 
 Preset ``paper_ko``: the paper preset with the MPS of the paper's time
