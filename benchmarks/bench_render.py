@@ -12,8 +12,15 @@ upload); the table gives the load.
 Writes ``benchmarks/out/bench_render.txt`` and ``.json``. Takes 1 to 3 minutes
 (POV-Ray ``final`` most of it).
 
+``--against "media_intervals=20,max_trace_level=5,sun_samples=3"`` times the
+POV-Ray draft instead against the draft with those
+:class:`mistviz.backends.povray.Quality` fields changed, the two alternating
+``repeat`` times each in the same minutes, and prints the ratio of their
+POV-Ray CPU seconds (a shared machine's wall-clock ratio is given too, but
+trust the CPU one); written to ``benchmarks/out/bench_render_against.txt``.
+
 Usage: ``python benchmarks/bench_render.py [RUN_DIR] [--frame N|last] [--repeat K]
-[--width W --height H] [--look default|glassy]``
+[--width W --height H] [--look default|glassy] [--against FIELD=VALUE,...]``
 """
 
 from __future__ import annotations
@@ -49,6 +56,8 @@ def main(argv=None) -> int:
     ap.add_argument("--width", type=int, default=SIZE[0])
     ap.add_argument("--height", type=int, default=SIZE[1])
     ap.add_argument("--look", default="default", help="mistviz.build.look name (default, glassy)")
+    ap.add_argument("--against", metavar="FIELD=VALUE,...",
+                    help="time the POV-Ray draft against the draft with these Quality fields changed")
     args = ap.parse_args(argv)
     t = time.perf_counter()
     if args.run_dir:
@@ -68,6 +77,8 @@ def main(argv=None) -> int:
     print(f"scene: {what} (built in {t_scene:.1f} s): triangles {sizes['meshes']}, spheres "
           f"{sizes['spheres']}, mist grids {sizes['volumes']}; {args.width}x{args.height}; "
           f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}")
+    if args.against:
+        return against(scene, what, args)
     rows = []
     for backend, quality, target in CASES:
         times, cpus = [], []
@@ -93,6 +104,54 @@ def main(argv=None) -> int:
     (OUT / "bench_render.json").write_text(json.dumps({"scene": what, "sizes": sizes, "rows": rows},
                                                       indent=1))
     print(f"wrote {OUT / 'bench_render.txt'}")
+    return 0
+
+
+def _timed(fn) -> tuple[float, float]:
+    """Wall and child-process CPU seconds (user + system) of ``fn()``."""
+    r0, t = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
+    fn()
+    r1, wall = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter() - t
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+
+
+def against(scene, what: str, args) -> int:
+    """The POV-Ray draft against the draft with some Quality fields changed (module docstring)."""
+    from dataclasses import fields, replace
+
+    from mistviz.backends import povray
+
+    names = {f.name: f.type for f in fields(povray.Quality)}
+    base = povray.QUALITY["draft"]
+    change = {}
+    for item in filter(None, (x.strip() for x in args.against.split(","))):
+        key, _, val = item.partition("=")
+        if key not in names or not val:
+            print(f"error: '{item}' is not FIELD=VALUE with a field of Quality ({', '.join(names)}); "
+                  f"fix --against.", file=sys.stderr)
+            return 2
+        old = getattr(base, key)
+        change[key] = (val.lower() in ("1", "true", "on")) if isinstance(old, bool) else type(old)(val)
+    other = replace(base, **change)
+    label = ", ".join(f"{k}={v}" for k, v in change.items())
+    res = {"preset": [], "other": []}
+    for k in range(max(args.repeat, 1)):
+        for key, q in (("other", other), ("preset", base)) if k % 2 else (("preset", base), ("other", other)):
+            out = OUT / f"bench_against_{key}.png"
+            wall, cpu = _timed(lambda q=q, out=out: povray.render(scene, out, width=args.width,
+                                                                   height=args.height, settings=q))
+            res[key].append((wall, cpu))
+            print(f"  {key:6s} wall {wall:7.2f} s  POV-Ray CPU {cpu:7.2f} s  load {os.getloadavg()[0]:.1f}",
+                  flush=True)
+    med = {k: [statistics.median(x[i] for x in v) for i in (0, 1)] for k, v in res.items()}
+    lines = [f"POV-Ray draft at {args.width}x{args.height}: {what}; {len(res['preset'])} renders each, "
+             f"alternating; load {os.getloadavg()[0]:.1f}",
+             f"draft preset      : wall {med['preset'][0]:.2f} s, CPU {med['preset'][1]:.2f} s (medians)",
+             f"draft with {label}: wall {med['other'][0]:.2f} s, CPU {med['other'][1]:.2f} s",
+             f"preset / other    : CPU {med['preset'][1] / med['other'][1]:.3f}, "
+             f"wall {med['preset'][0] / med['other'][0]:.3f}"]
+    print("\n".join(lines))
+    (OUT / "bench_render_against.txt").write_text("\n".join(lines) + "\n")
     return 0
 
 

@@ -30,7 +30,9 @@ Mapping of the scene
   ``fade_color = 1 - a / max(a)`` give the absorption coefficient ``a`` (1/m)
   of :attr:`mistviz.scene.Material.absorption`. The slab is a ``mesh2`` with
   its point normals; beads are spheres of the same material.
-- Mist: ``media`` in a hollow box over the grid, the density read from
+- Mist: ``media`` in a hollow box over the grid (an invisible surface:
+  ``rgbt 1`` with no ambient, diffuse or specular, so that POV-Ray shoots no
+  shadow rays where a ray crosses it), the density read from
   ``mist.df3`` (normalised to its maximum ``rho_max``, 16-bit). The physical
   scale is in the coefficients, ``sigma_t = extinction * rho_max`` (1/m) at
   the densest cell: Henyey-Greenstein single scattering ``scattering { 5,
@@ -59,7 +61,8 @@ Mapping of the scene
 - A light with ``soft > 0`` (the sun) is an ``area_light`` disc
   (``circular orient``, ``Sun_Samples`` squared samples, adaptive from the corners) of that
   angular diameter, placed ``SOFT_LIGHT_DISTANCE`` scene diagonals away in
-  the light's direction: its shadows have soft edges. The structure casts
+  the light's direction: its shadows have soft edges (with ``Sun_Samples``
+  1, as in the draft, a point light there: hard edges). The structure casts
   shadows; the water does not (``Water_Shadows``).
 - Colours of the scene are display (sRGB) values, given as ``srgb``; POV-Ray
   shades in linear light (``assumed_gamma 1``) and writes sRGB PNGs.
@@ -130,7 +133,8 @@ class Quality:
         :func:`mistviz.backends.common.mist_radiance` at its centre, as the
         raster one does.
     sun_samples : rows and columns of the area light of a soft light (the
-        sun's soft shadows), sampled adaptively.
+        sun's soft shadows), sampled adaptively; 1: a point light (hard
+        shadows, a shadow ray per light where an area light casts 4 or more).
     """
 
     antialias: bool
@@ -162,13 +166,19 @@ class Quality:
 # level (the lights reach the mist unattenuated) for 4 to 6 times the time,
 # beyond two minutes at 1920x1080, so neither preset does it; the shadows of
 # the colourless water are faint but triple the cost on a dam break's splash.
-# draft: no antialiasing, 20 x 3 media samples; final: antialiasing 0.1 at
-# depth 2 (depth 3 costs twice as much on splashing water, whose refraction
-# triggers supersampling almost everywhere), 40 x 3.
+# draft: no antialiasing, 14 x 3 media samples, a point sun (hard shadows) and
+# 4 trace levels: at 1920x1080 on the falling-water frame 0.72 of the POV-Ray
+# CPU time of 20 x 3, an area sun of 3 x 3 and 5 levels (benchmarks/bench_render.py
+# --compare); the mist's clouds a little brighter at their edges (raster/POV-Ray
+# mist brightness 0.872 against 0.883, gallery/compare_raster_povray.py), the
+# shadows sharp and the deepest refractions of the nappe lost. final:
+# antialiasing 0.1 at depth 2 (depth 3 costs twice as much on splashing water,
+# whose refraction triggers supersampling almost everywhere), 40 x 3, the sun's
+# soft shadows.
 QUALITY = {
-    "draft": Quality(antialias=False, aa_threshold=0.3, aa_depth=2, media_intervals=20,
-                     media_samples=3, max_trace_level=5, water_shadows=False,
-                     mist_lighting=False, sun_samples=3, media_aa_level=3),
+    "draft": Quality(antialias=False, aa_threshold=0.3, aa_depth=2, media_intervals=14,
+                     media_samples=3, max_trace_level=4, water_shadows=False,
+                     mist_lighting=False, sun_samples=1, media_aa_level=3),
     "final": Quality(antialias=True, aa_threshold=0.1, aa_depth=2, media_intervals=40,
                      media_samples=3, max_trace_level=10, water_shadows=False,
                      mist_lighting=False, sun_samples=6, media_aa_level=3),
@@ -264,8 +274,8 @@ def _lights(scene: Scene) -> str:
             dist = SOFT_LIGHT_DISTANCE * C.scene_diagonal(scene)
             pos = c + ray / max(np.linalg.norm(ray), 1e-300) * dist if lt.kind == "directional" else pos
             size = 2.0 * np.linalg.norm(pos - c) * np.tan(np.radians(lt.soft) / 2.0)
-            extra = (f"\n  area_light <{_f(size)}, 0, 0>, <0, 0, {_f(size)}>, Sun_Samples, Sun_Samples "
-                     f"adaptive 0 circular orient")
+            extra = (f"\n  #if (Sun_Samples > 1) area_light <{_f(size)}, 0, 0>, <0, 0, {_f(size)}>, "
+                     f"Sun_Samples, Sun_Samples adaptive 0 circular orient #end")
         if lt.shadowless:
             extra += " shadowless"
         out.append(f"light_source {{ {_v(pos)} color rgb {_v(col)}{extra}\n"
@@ -480,7 +490,8 @@ def _media(scene: Scene, layer: VolumeLayer, df3_name: str, rmax: float) -> str:
     emis_unlit = C.mist_radiance(scene, mat, C.mist_centre(layer)) * sigma_t
     return (f"// layer {layer.name}: {layer.shape} cells, peak extinction {_f(sigma_t)} 1/m\n"
             f"light_group {{\n{_mist_lights(scene)}"
-            f"box {{ {_v(box_lo)}, {_v(box_hi)}\n  hollow\n  pigment {{ rgbt 1 }}\n"
+            f"box {{ {_v(box_lo)}, {_v(box_hi)}\n  hollow\n"
+            f"  pigment {{ rgbt 1 }} finish {{ ambient 0 diffuse 0 specular 0 }}\n"
             f"  interior {{ media {{\n"
             f"    method 3 intervals Mist_Intervals samples Mist_Samples aa_level Mist_AA_Level "
             f"aa_threshold 0.05\n"
