@@ -306,3 +306,105 @@ def test_camera_file_sets_the_numbers(tmp_path):
     # the focal point lands in the centre of the image
     uv, _ = project(sc.camera, np.array([cam.focal_point]), W, H)
     assert uv[0] == pytest.approx([W / 2, H / 2], abs=1e-9)
+
+
+# ---------------------------------------------------------------- back wall
+def _walls_setup(kind: str):
+    """Walls (as bodies), water positions and d of the default weir, its plunge-pool
+    variant and the overfall geometry file, at d = 2 cm."""
+    from pathlib import Path
+
+    from mistviz.geometry.structure import wall_bodies
+    from sim.cases import get_case
+    from sim.simulation import resolve_case_config
+
+    if kind == "overfall":
+        path = Path(__file__).resolve().parents[1] / "sim" / "scenes" / "overfall_pool.toml"
+        mod = get_case("scene")
+        cfg = resolve_case_config(mod, None, [f"geometry={path}", "d=0.02"])
+    else:
+        mod = get_case("falling_water")
+        sets = ["d=0.02", "tank_depth=0.4", "t_end=1.0"]
+        sets += ["preset=quick_pool", "sill_width=0.08"] if kind == "pool" else []
+        cfg = resolve_case_config(mod, None, sets)
+    setup = mod.build(cfg)
+    st = setup.state
+    walls = {"walls": setup.walls}
+    return wall_bodies(walls), st.pos[st.kind == FLUID], st.d, setup
+
+
+def _inside_any(pts, rings):
+    from mistviz.geometry.kernels import points_in_ring
+
+    inside = np.zeros(len(pts), bool)
+    for r in rings:
+        inside |= points_in_ring(pts, r)
+    return inside
+
+
+def _hull(bodies):
+    from scipy.spatial import ConvexHull
+
+    xy = np.concatenate([e for e, _ in bodies])
+    return xy[ConvexHull(xy).vertices]
+
+
+def _jet(x0, y0, y_stop, u=1.0, n=40):
+    """A free-falling trajectory from (x0, y0) at u m/s down to y_stop."""
+    s = np.linspace(0.0, 1.0, 400)
+    p = np.column_stack([x0 + u * s, y0 - 0.5 * 9.81 * s ** 2])
+    p = p[p[:, 1] > y_stop]
+    return p[np.linspace(0, len(p) - 1, min(n, len(p))).astype(int)]
+
+
+@pytest.mark.parametrize("kind", ["pool", "overfall"])
+def test_back_wall_holds_the_pool_but_stands_not_behind_the_falling_jet(kind):
+    """The back wall covers the tank's and the pool's water (all of it, with a
+    margin) and none of a free-falling jet from the crest's edge at 1 m/s (from
+    the ledge at 0.5 m/s) down to 5 d above the pool's water; the convex hull of
+    the walls, the old rule, covers a quarter of that jet or more (measured 30 %
+    and 32 %: the check fails on it)."""
+    from mistviz.geometry.structure import back_wall_rings
+
+    bodies, water, d, setup = _walls_setup(kind)
+    rings = back_wall_rings(bodies, d, water)
+    assert len(rings) == 2, "one back wall for the tank, one for the pool"
+    assert _inside_any(water, rings).mean() > 0.99
+    if kind == "pool":
+        x_edge, y_edge = setup.info["x_crest_edge"], setup.info["apex_y"]
+        pool_top, u = water[water[:, 0] > x_edge + 0.05, 1].max(), 1.0
+    else:
+        x_edge, y_edge = 0.15, 0.8
+        pool_top, u = water[water[:, 0] > 0.15, 1].max(), 0.5
+    jet = _jet(x_edge + 0.5 * d, y_edge + d, pool_top + 5 * d, u)
+    assert len(jet) >= 10
+    covered = _inside_any(jet, rings).mean()
+    assert covered == 0.0, f"{kind}: the back wall stands behind {covered:.0%} of the jet"
+    old = _inside_any(jet, [_hull(bodies)]).mean()
+    assert old >= 0.25, f"{kind}: the convex hull covers only {old:.0%} of the jet"
+    # the pool's wall reaches a little above its water, not far above it
+    pool_ring = max(rings, key=lambda r: r[:, 0].max())
+    over = pool_ring[pool_ring[:, 0] > x_edge + 0.05, 1].max()
+    assert pool_top < over <= pool_top + 4 * d
+
+
+def test_back_wall_of_the_weir_keeps_the_wing_wall_and_covers_the_tank():
+    """Without a pool the one basin is the tank: its back wall covers everything the
+    convex hull of the walls covered upstream of the crest's downstream face (the
+    wing wall from the tank wall's top down towards the crest, the space under the
+    tank), and the tank's water; it reaches the tank wall's top."""
+    from mistviz.geometry.kernels import points_in_ring
+    from mistviz.geometry.structure import back_wall_rings
+
+    bodies, water, d, setup = _walls_setup("weir")
+    rings = back_wall_rings(bodies, d, water)
+    assert len(rings) == 1
+    hull = _hull(bodies)
+    lo, hi = hull.min(axis=0), hull.max(axis=0)
+    g = np.stack(np.meshgrid(np.linspace(lo[0], hi[0], 120), np.linspace(lo[1], hi[1], 120)), -1).reshape(-1, 2)
+    g = g[points_in_ring(g, hull) & (g[:, 0] < setup.info["x_crest_edge"] - d)]
+    covered = _inside_any(g, rings) | _inside_any(g, [e for e, _ in bodies])
+    assert covered.mean() > 0.99
+    assert _inside_any(water, rings).mean() > 0.99
+    top_of_walls = max(e[:, 1].max() for e, _ in bodies)
+    assert rings[0][:, 1].max() == pytest.approx(top_of_walls)

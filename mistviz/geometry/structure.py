@@ -26,13 +26,38 @@ stay square).
 
 Back wall
 ---------
-The channel is closed behind the water by a wall whose outline is the convex
-hull of the structure's polygons (the wing wall of a weir slopes from the
-tank's wall down to the crest; a tank's is its rectangle), from the back of
-the structure to half a particle diameter behind the water slab
-(``back_wall``): the water of a tank is seen against concrete, as
-in a flume with a glass front, not as a glass box in the landscape. The
-front side stays open.
+The channel is closed behind the water (``back_wall``) where the structure
+holds water, from the back of the structure to half a particle diameter
+behind the water slab; the front side stays open, as in a flume with a
+glass front. The wall's outline follows from the structure's skyline
+``top(x)``, the highest solid point over each column ``x`` (columns ``d/4``
+wide, :func:`basins`):
+
+1. Basins. A column holds water up to ``level(x) = min(max top left of x,
+   max top right of x)`` (the rim it would spill over); where that lies more
+   than ``d/2`` above ``top(x)``, the column is in a basin, and a run of such
+   columns is one basin (a weir's tank, a plunge pool). Its rims are the
+   runs of columns beside it that climb, away from it, to the walls' tops.
+2. Height. Over a basin the wall reaches up to its spill level, or
+   ``back_wall_rise`` particle diameters above its water where that stands
+   higher (the median over the basin of the top of the water standing on
+   its floor, so that a jet falling through it does not count; the water
+   over a weir's crest stands above the crest).
+3. Outline. Each basin's wall is the convex hull of its columns and its
+   two rims, from their lowest solid points up: up to the rim's top where
+   no water falls in over that rim (an outer wall: the wing wall of a
+   weir slopes from the tank's wall down to the crest, a tank's back is
+   its whole rectangle), up to the basin's height only where it does (the
+   rim is the spill rim of the basin beyond it: the crest or ledge from
+   which the nappe falls into a plunge pool).
+
+So the water of a tank or a pool is seen against concrete, and the nappe
+falls in the open between them, against the landscape: a plunge pool's
+wall stops a little above its water instead of a plane from the crest down
+to the sill. The convex hull of all the walls, the earlier rule, put that
+plane behind the jet. Columns without any solid (a gap between two
+structures) hold no water here, and a structure without basins (a lone
+step) has no back wall: its own polygons reach across the slab.
 
 Apron
 -----
@@ -70,7 +95,9 @@ class StructureParams:
     apron_thickness : thickness of the apron (d), 3.
     apron_overhang : how far the apron reaches beyond the structure and the
         water along x, as a fraction of their extent (0.15).
-    back_wall : close the channel behind the water (default true).
+    back_wall : close the channel behind the water where it is held (default
+        true; module docstring).
+    back_wall_rise : how far the back wall reaches above a basin's water (d), 2.
     """
 
     margin: float = 0.2
@@ -81,8 +108,11 @@ class StructureParams:
     apron_thickness: float = 3.0
     apron_overhang: float = 0.15
     back_wall: bool = True
+    back_wall_rise: float = 2.0
 
     def __post_init__(self):
+        if self.back_wall_rise < 0:
+            raise ValueError("StructureParams back_wall_rise must be >= 0")
         if self.margin < 0 or self.apron_width <= 0 or self.apron_thickness <= 0 or self.apron_overhang < 0:
             raise ValueError("StructureParams margin and apron_overhang must be >= 0, apron_width and "
                              "apron_thickness positive")
@@ -151,6 +181,135 @@ def apron_body(bodies: list, water_xy: np.ndarray | None, ground_y: float, d: fl
     return ring, []
 
 
+def skyline(bodies: list, d: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The structure's columns: edges (n + 1,), and the highest and lowest solid
+    point over each column (n,), -inf and +inf where no polygon covers it.
+
+    Columns are about ``d/4`` wide between the structure's ends; a column's
+    values are those of the vertical line through its centre (the exterior
+    rings' edges that it crosses)."""
+    rings = [np.asarray(ext, dtype=np.float64) for ext, _ in bodies]
+    allx = np.concatenate([r[:, 0] for r in rings])
+    x0, x1 = float(allx.min()), float(allx.max())
+    n = max(int(np.ceil((x1 - x0) / (0.25 * d))), 1)
+    edges = np.linspace(x0, x1, n + 1)
+    xc = 0.5 * (edges[:-1] + edges[1:])
+    top = np.full(n, -np.inf)
+    bot = np.full(n, np.inf)
+    for r in rings:
+        a, b = r, np.roll(r, -1, axis=0)
+        lo, hi = np.minimum(a[:, 0], b[:, 0]), np.maximum(a[:, 0], b[:, 0])
+        cross = (xc[None, :] >= lo[:, None]) & (xc[None, :] < hi[:, None])   # (edges, columns)
+        dx = np.where(hi > lo, b[:, 0] - a[:, 0], 1.0)
+        y = a[:, 1, None] + (xc[None, :] - a[:, 0, None]) * ((b[:, 1] - a[:, 1]) / dx)[:, None]
+        top = np.maximum(top, np.where(cross, y, -np.inf).max(axis=0))
+        bot = np.minimum(bot, np.where(cross, y, np.inf).min(axis=0))
+    return edges, top, bot
+
+
+def basins(top: np.ndarray, d: float) -> list[tuple[int, int, float]]:
+    """Runs of columns that hold water (module docstring): ``(first, last, level)``
+    in column indices, with the level the water would spill at."""
+    has = np.isfinite(top)
+    t = np.where(has, top, -np.inf)
+    level = np.minimum(np.maximum.accumulate(t), np.maximum.accumulate(t[::-1])[::-1])
+    held = has & (level - t > 0.5 * d)
+    out = []
+    i, n = 0, len(t)
+    while i < n:
+        if not held[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < n and held[j + 1]:
+            j += 1
+        out.append((i, j, float(level[i:j + 1].max())))
+        i = j + 1
+    return out
+
+
+def _rim(top: np.ndarray, start: int, step: int, level: float, tol: float) -> int:
+    """The last column of the rim beside a basin: from ``start`` away from it (``step``
+    -1 or +1) while the skyline stays within ``tol`` of the spill ``level`` or above
+    and does not fall by more than ``tol`` from one column to the next."""
+    j = start
+    while (0 <= j + step < len(top) and top[j + step] >= level - tol
+           and top[j + step] >= top[j] - tol):
+        j += step
+    return j
+
+
+def water_level(water_xy: np.ndarray | None, x0: float, x1: float, floor, d: float) -> float | None:
+    """Median over the columns (``d`` wide) of ``[x0, x1]`` of the top of the water
+    standing on the floor (``floor(x)``: the basin's skyline), or None without water.
+
+    In each column the water counts from its lowest particle, within ``2 d`` of the
+    floor, up while the particles are at most ``2 d`` apart: the pool under a
+    plunging jet, not the jet above it."""
+    if water_xy is None or not len(water_xy):
+        return None
+    w = np.asarray(water_xy, dtype=np.float64)
+    w = w[(w[:, 0] >= x0) & (w[:, 0] <= x1)]
+    if not len(w):
+        return None
+    nb = max(int(np.ceil((x1 - x0) / d)), 1)
+    col = np.minimum(((w[:, 0] - x0) / (x1 - x0 + 1e-300) * nb).astype(np.int64), nb - 1)
+    tops = []
+    for k in np.unique(col):
+        y = np.sort(w[col == k, 1])
+        f = floor(x0 + (k + 0.5) * (x1 - x0) / nb)
+        if y[0] > f + 2.0 * d:
+            continue
+        gaps = np.flatnonzero(np.diff(y) > 2.0 * d)
+        tops.append((y[gaps[0]] if len(gaps) else y[-1]) + 0.5 * d)
+    return float(np.median(tops)) if tops else None
+
+
+def back_wall_rings(bodies: list, d: float, water_xy: np.ndarray | None = None, *,
+                    rise: float = 2.0) -> list[np.ndarray]:
+    """The back wall's outlines, one counter-clockwise ring per basin (module docstring).
+
+    Parameters
+    ----------
+    bodies : ``(exterior, holes)`` polygons of the structure.
+    d : particle diameter (m).
+    water_xy : (N, 2) the water's positions (None: the basins' spill levels).
+    rise : how far the wall reaches above a basin's water (d).
+    """
+    from scipy.spatial import ConvexHull
+
+    if not bodies:
+        return []
+    edges, top, bot = skyline(bodies, d)
+    tol = 0.5 * d
+    found = basins(top, d)
+    xc = 0.5 * (edges[:-1] + edges[1:])
+    rings = []
+    for k, (i0, i1, spill) in enumerate(found):
+        def floor(x, i0=i0, i1=i1):
+            return float(np.interp(x, xc[i0:i1 + 1], top[i0:i1 + 1]))
+
+        wl = water_level(water_xy, edges[i0], edges[i1 + 1], floor, d)
+        cap = spill if wl is None else max(spill, wl + rise * d)
+        jl, jr = _rim(top, i0 - 1, -1, spill, tol), _rim(top, i1 + 1, +1, spill, tol)
+        upper = np.full(jr - jl + 1, cap)
+        for lo, hi, other in ((jl, i0, k - 1), (i1 + 1, jr + 1, k + 1)):
+            rim_top = float(top[lo:hi].max())
+            # water falls in over this rim when the basin beyond it spills there
+            fed = 0 <= other < len(found) and found[other][2] >= rim_top - tol
+            upper[lo - jl:hi - jl] = np.minimum(top[lo:hi], cap) if fed else top[lo:hi]
+        lower = bot[jl:jr + 1]
+        xs = np.concatenate([edges[jl:jr + 1], edges[jl + 1:jr + 2]])
+        pts = np.concatenate([np.column_stack([xs, np.tile(upper, 2)]),
+                              np.column_stack([xs, np.tile(lower, 2)])])
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        try:
+            rings.append(pts[ConvexHull(pts).vertices])          # counter-clockwise
+        except Exception:                                        # degenerate (a line)
+            continue
+    return rings
+
+
 def structure_solids(bodies: list, depth: float, d: float, *, ground_y: float | None = None,
                      water_xy: np.ndarray | None = None, params: StructureParams | None = None) -> list:
     """The structure as extruded polygons ``(exterior, holes, z0, z1)`` (module docstring).
@@ -168,13 +327,9 @@ def structure_solids(bodies: list, depth: float, d: float, *, ground_y: float | 
     half = 0.5 * depth * (1.0 + 2.0 * prm.margin)
     solids = [(np.asarray(ext, dtype=np.float64), [np.asarray(h, dtype=np.float64) for h in holes], -half, half)
               for ext, holes in bodies]
-    if prm.back_wall and bodies and prm.margin > 0:
-        from scipy.spatial import ConvexHull
-
-        xy = np.concatenate([ext for ext, _ in bodies])
-        ring = xy[ConvexHull(xy).vertices]          # counter-clockwise
-        z_front = -0.5 * depth - 0.5 * d
-        if z_front > -half:
+    z_front = -0.5 * depth - 0.5 * d
+    if prm.back_wall and bodies and prm.margin > 0 and z_front > -half:
+        for ring in back_wall_rings(bodies, d, water_xy, rise=prm.back_wall_rise):
             solids.append((ring, [], -half, z_front))
     if prm.apron and ground_y is not None and bodies:
         ext, holes = apron_body(bodies, water_xy, ground_y, d, prm)
