@@ -273,7 +273,7 @@ def test_pool_view_frames_the_basin():
     assert a == b
 
 
-def test_mist_from_the_pool_run_has_splash_classes(pool_run, tmp_path):
+def test_mist_from_the_pool_run_has_splash_classes(pool_run, tmp_path, capsys):
     """``python -m sim mist --from-run`` on the pool run: mist.npz names jet and pool classes, the
     pool's from ``info_pool_level``, the splash classes in still air with their own impact speeds,
     and the clouds of the splash births map to pool classes."""
@@ -282,9 +282,11 @@ def test_mist_from_the_pool_run_has_splash_classes(pool_run, tmp_path):
     from sim.mist.io import cloud_class
 
     cfg, out, summary = pool_run
-    rc = cli.main(["mist", "--out", str(tmp_path / "m"), "--from-run", str(out), "--quiet", "--set", "n_mist=40",
+    rc = cli.main(["mist", "--out", str(tmp_path / "m"), "--from-run", str(out), "--set", "n_mist=40",
                    "--set", "t_end=0.04", "--set", "n_ages=5", "--set", "dt=1e-3", "--set", "n_sources=3"])
     assert rc == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.strip().startswith("pool")]
+    assert lines and all("impact speed U_i = " in ln and "U_s" not in ln for ln in lines)   # no U_s = 0 for a splash
     r = read_mist(tmp_path / "m" / "mist.npz")
     kind = r.sources["source_kind"].astype(str)
     pool = np.flatnonzero(kind == "pool")

@@ -140,8 +140,13 @@ def run_mist_cli(args) -> int:
             src = clouds.sources
             for c in range(clouds.n_sources):
                 tag = " (breakup point)" if c == int(src["main"]) else ""
-                print(f"  {src['source_name'][c]}: {int(src['source_n_births'][c])} births, "
-                      f"U_s = {src['source_U_s'][c]:.3g} m/s, theta = {src['source_theta'][c]:.1f} deg, "
+                head = f"  {src['source_name'][c]}: {int(src['source_n_births'][c])} births, "
+                if str(src["source_kind"][c]) == "pool":
+                    # a splash class: its source is the jet's impact speed, not a sheet's surface
+                    print(head + f"impact speed U_i = {src['source_U_i'][c]:.3g} m/s at x = "
+                          f"{src['source_x'][c]:.3g} m")
+                    continue
+                print(head + f"U_s = {src['source_U_s'][c]:.3g} m/s, theta = {src['source_theta'][c]:.1f} deg, "
                       f"x_fws = {src['source_x_fws'][c]:.3g} m, delta = {src['source_delta'][c]:.3g} m"
                       f"{tag}")
     return 0
