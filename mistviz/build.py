@@ -694,6 +694,11 @@ def _isolation(path: str, mtime_ns: int):
             np.asarray(z["iso_age"], dtype=np.float64), ip, pos, vel, pos[fl & ((lab == BULK) | (lab == SURFACE))])
 
 
+def _frame_isolation(frame: Path):
+    """:func:`_isolation` of one snapshot file, keyed by its path and modification time."""
+    return _isolation(str(frame), frame.stat().st_mtime_ns)
+
+
 def run_clouds(frames, i: int, *, gap: float | None = None, fade: float | None = None) -> dict | None:
     """The mist clouds of frame ``i`` of a run, kept through brief rejoins.
 
@@ -714,8 +719,7 @@ def run_clouds(frames, i: int, *, gap: float | None = None, fade: float | None =
     frames = [Path(f) for f in frames]
 
     def info(j):
-        f = frames[j]
-        return _isolation(str(f), f.stat().st_mtime_ns)
+        return _frame_isolation(frames[j])
 
     try:
         t_i = info(i)[0]
@@ -780,8 +784,7 @@ def stream_clouds(frames, i: int, *, rows: int, delay: float, seed: int = 0, gap
     frames = [Path(f) for f in frames]
 
     def info(j):
-        f = frames[j]
-        return _isolation(str(f), f.stat().st_mtime_ns)
+        return _frame_isolation(frames[j])
 
     try:
         t_i = info(i)[0]
