@@ -820,20 +820,18 @@ def discharge_budget(run_dir: str | Path, t_window) -> dict:
     q, L = float(params["q"]), float(params["info_tank_length"])
     x_line = float(params.get("info_apex_x", 0.0))
     t0, t1 = (float(v) for v in t_window)
-    frames = io.list_frames(run_dir)
-    times = np.array([float(np.load(f, allow_pickle=False)["t"]) for f in frames])
-    inside = np.flatnonzero((times >= t0 - 1e-9) & (times <= t1 + 1e-9))
-    if len(inside) < 2:
+    # the log holds each frame's time: only the window's first and last snapshots are read
+    rows = [r for r in io.read_log(run_dir) if t0 - 1e-9 <= r["t"] <= t1 + 1e-9]
+    if len(rows) < 2:
         raise UserError(f"'{run_dir}' holds fewer than two frames in [{t0:g}, {t1:g}] s; "
                         f"choose a window inside the run.")
-    first, last = (io.read_snapshot(frames[k]) for k in (inside[0], inside[-1]))
+    first, last = (io.read_snapshot(run_dir / io.frame_name(int(r["frame"]))) for r in (rows[0], rows[-1]))
 
     def upstream(s) -> int:
         return int(np.count_nonzero((s["kind"] == FLUID) & (s["pos"][:, 0] < x_line)))
 
     dt = float(last["t"] - first["t"])
     q_crest = -(upstream(last) - upstream(first)) * float(first["d"]) ** 2 / dt
-    rows = [r for r in io.read_log(run_dir) if first["t"] - 1e-9 <= r["t"] <= last["t"] + 1e-9]
     head = np.array([r.get("head", np.nan) for r in rows], float)
     head = head[np.isfinite(head)]
     h = float(head.mean()) if len(head) else float("nan")
