@@ -316,6 +316,29 @@ def test_df3_header_order_and_values(tmp_path):
     assert np.abs(read_df3(tmp_path / "a.df3") - rho / rmax).max() <= 0.5 / 65535 + 1e-12
 
 
+def test_the_povray_mist_grid_is_cut_to_what_its_df3_keeps(tmp_path):
+    """The DF3 of the cropped grid holds every voxel that the whole grid's DF3
+    holds above zero, at the same place; the zeros around it are gone (a
+    crop that dropped a kept voxel or shifted the origin by a cell fails)."""
+    from mistviz.backends.povray import crop_volume, read_df3, write_df3
+    from mistviz.scene import MIST, VolumeLayer
+
+    rho = np.zeros((20, 30, 40))
+    rho[5:9, 10:21, 7:33] = 1.0 + np.arange(26)[None, None, :]
+    rho[4, 15, 20] = rho.max() * 0.6 / 65535          # rounds to one quantum: kept
+    rho[12, 15, 20] = rho.max() * 0.4 / 65535         # rounds to zero: cut
+    layer = VolumeLayer("mist", rho.astype(np.float32), (1.0, 2.0, 3.0), (0.5, 0.5, 0.5), MIST)
+    cut = crop_volume(layer)
+    assert cut.shape == (5, 11, 26)
+    assert cut.origin == pytest.approx((1.0 + 4 * 0.5, 2.0 + 10 * 0.5, 3.0 + 7 * 0.5))
+    write_df3(tmp_path / "whole.df3", layer.density)
+    write_df3(tmp_path / "cut.df3", cut.density)
+    whole, part = read_df3(tmp_path / "whole.df3"), read_df3(tmp_path / "cut.df3")
+    assert np.array_equal(whole[4:9, 10:21, 7:33], part)
+    assert whole.sum() == pytest.approx(part.sum(), rel=1e-12)
+    assert crop_volume(cut) is cut
+
+
 def test_missing_povray_is_one_clear_error(tmp_path, monkeypatch):
     from mistviz.backends import povray
 
