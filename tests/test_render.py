@@ -320,7 +320,8 @@ def test_the_povray_mist_grid_is_cut_to_what_its_df3_keeps(tmp_path):
     """The DF3 of the cropped grid holds every voxel that the whole grid's DF3
     holds above zero, at the same place; the zeros around it are gone (a
     crop that dropped a kept voxel or shifted the origin by a cell fails)."""
-    from mistviz.backends.povray import crop_volume, read_df3, write_df3
+    from mistviz.backends.common import crop_volume
+    from mistviz.backends.povray import read_df3, write_df3
     from mistviz.scene import MIST, VolumeLayer
 
     rho = np.zeros((20, 30, 40))

@@ -22,7 +22,7 @@ import numpy as np
 from sim.errors import UserError
 from sim.io import atomic_path
 
-from ..scene import Camera, Scene
+from ..scene import Camera, Scene, VolumeLayer
 
 QUALITIES = ("draft", "final")
 
@@ -360,3 +360,31 @@ def mist_background(scene: Scene) -> float:
     else:
         c = 0.5 * (np.asarray(bg.sky_bottom) + np.asarray(bg.sky_top))
     return float(np.mean(srgb_to_linear(c)))
+
+
+def crop_volume(layer: VolumeLayer) -> VolumeLayer:
+    """``layer`` with its grid cut to the cells a 16-bit DF3 keeps above zero
+    (density over ``0.5 / 65535`` of the maximum); the same layer if none is cut.
+
+    The mist grid is padded for its widest splat kernel on every side
+    (:func:`mistviz.geometry.mist.density_grid`), so much of its border holds
+    next to nothing: on the falling-water frame a tenth of a metre on each side
+    across the span. Both backends draw the cut grid: POV-Ray writes the same
+    DF3 values (:func:`mistviz.backends.povray.write_df3`) into a smaller
+    container, whose ray segments are split into the same number of media
+    intervals, each shorter (an interval does not attenuate its own emission);
+    the raster casts its rays through a smaller box (what it leaves out has an
+    opacity under 1e-5 a cell)."""
+    rho = np.asarray(layer.density, dtype=np.float64)
+    if rho.size == 0 or not rho.max() > 0.0:
+        return layer
+    keep = np.round(rho / rho.max() * 65535.0) > 0
+    lo = [int(np.flatnonzero(keep.any(axis=tuple(a for a in range(3) if a != ax))).min()) for ax in range(3)]
+    hi = [int(np.flatnonzero(keep.any(axis=tuple(a for a in range(3) if a != ax))).max()) + 1 for ax in range(3)]
+    if lo == [0, 0, 0] and hi == list(rho.shape):
+        return layer
+    from dataclasses import replace
+
+    o = np.asarray(layer.origin, dtype=np.float64) + np.asarray(lo) * np.asarray(layer.spacing, dtype=np.float64)
+    return replace(layer, density=np.asarray(layer.density)[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]],
+                   origin=tuple(float(v) for v in o))

@@ -166,17 +166,19 @@ class Quality:
 # level (the lights reach the mist unattenuated) for 4 to 6 times the time,
 # beyond two minutes at 1920x1080, so neither preset does it; the shadows of
 # the colourless water are faint but triple the cost on a dam break's splash.
-# draft: no antialiasing, 14 x 3 media samples, a point sun (hard shadows) and
-# 4 trace levels: at 1920x1080 on the falling-water frame 0.72 of the POV-Ray
-# CPU time of 20 x 3, an area sun of 3 x 3 and 5 levels (benchmarks/bench_render.py
-# --compare); the mist's clouds a little brighter at their edges (raster/POV-Ray
-# mist brightness 0.872 against 0.883, gallery/compare_raster_povray.py), the
-# shadows sharp and the deepest refractions of the nappe lost. final:
+# draft: no antialiasing, 10 media intervals, a point sun (hard shadows) and
+# 4 trace levels, over the mist grid cut to what its DF3 keeps (crop_volume):
+# at 1920x1080 on the falling-water frame 0.72 of the POV-Ray CPU time of
+# 20 intervals, an area sun of 3 x 3 and 5 levels, and 10 intervals 0.85 of the
+# CPU time of 14 (benchmarks/bench_render.py --against); the mist's clouds a
+# little brighter at their cores and edges (raster/POV-Ray mist brightness 0.863
+# at 10 intervals, 0.872 at 14, 0.883 at 20, gallery/compare_raster_povray.py),
+# the shadows sharp and the deepest refractions of the nappe lost. final:
 # antialiasing 0.1 at depth 2 (depth 3 costs twice as much on splashing water,
 # whose refraction triggers supersampling almost everywhere), 40 x 3, the sun's
 # soft shadows.
 QUALITY = {
-    "draft": Quality(antialias=False, aa_threshold=0.3, aa_depth=2, media_intervals=14,
+    "draft": Quality(antialias=False, aa_threshold=0.3, aa_depth=2, media_intervals=10,
                      media_samples=3, max_trace_level=4, water_shadows=False,
                      mist_lighting=False, sun_samples=1, media_aa_level=3),
     "final": Quality(antialias=True, aa_threshold=0.1, aa_depth=2, media_intervals=40,
@@ -577,33 +579,6 @@ def ini_text(width: int, height: int, q: Quality) -> str:
     return "\n".join(lines) + "\n"
 
 
-def crop_volume(layer: VolumeLayer) -> VolumeLayer:
-    """``layer`` with its grid cut to the cells that the 16-bit DF3 keeps above zero.
-
-    The mist grid is padded for its widest splat kernel on every side
-    (:func:`mistviz.geometry.mist.density_grid`), so most of its border holds
-    values that :func:`write_df3` rounds to zero: on the falling-water frame a
-    tenth of a metre on each side across the span. The container box spans
-    the grid, and every ray segment inside it is split into the same number
-    of media intervals, so the empty border makes each interval longer
-    (an interval does not attenuate its own emission: the clouds' cores
-    glow) for nothing. The cropped grid writes the same DF3 values and the
-    same medium."""
-    rho = np.asarray(layer.density, dtype=np.float64)
-    if rho.size == 0 or not rho.max() > 0.0:
-        return layer
-    keep = np.round(rho / rho.max() * 65535.0) > 0
-    lo = [int(np.flatnonzero(keep.any(axis=tuple(a for a in range(3) if a != ax))).min()) for ax in range(3)]
-    hi = [int(np.flatnonzero(keep.any(axis=tuple(a for a in range(3) if a != ax))).max()) + 1 for ax in range(3)]
-    if lo == [0, 0, 0] and hi == list(rho.shape):
-        return layer
-    from dataclasses import replace
-
-    o = np.asarray(layer.origin, dtype=np.float64) + np.asarray(lo) * np.asarray(layer.spacing, dtype=np.float64)
-    return replace(layer, density=np.asarray(layer.density)[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]],
-                   origin=tuple(float(v) for v in o))
-
-
 def write_scene(scene: Scene, folder: str | Path, *, width: int = 640, height: int = 480,
                 quality: str = "draft", settings: Quality | None = None) -> Path:
     """Write ``scene.pov``, ``mist.df3`` (when a mist is drawn) and ``scene.ini`` into
@@ -619,7 +594,7 @@ def write_scene(scene: Scene, folder: str | Path, *, width: int = 640, height: i
         raise UserError(f"Cannot create the scene folder '{folder}' ({exc.strerror}); "
                         f"choose a writable output.") from None
     df3: dict[str, tuple[VolumeLayer, float]] = {}
-    drawn = [crop_volume(v) for v in scene.volumes
+    drawn = [C.crop_volume(v) for v in scene.volumes
              if C.enabled(scene, v.name) and np.size(v.density) and np.any(np.asarray(v.density) > 0)]
     for i, layer in enumerate(drawn):
         fname = "mist.df3" if i == 0 else f"mist_{i}.df3"

@@ -308,6 +308,8 @@ def _add_volumes(pv, pl, scene: Scene, quality: str) -> None:
         rho = np.asarray(layer.density, dtype=np.float32)
         if not C.enabled(scene, layer.name) or rho.size == 0 or not np.any(rho > 0):
             continue
+        layer = C.crop_volume(layer)
+        rho = np.asarray(layer.density, dtype=np.float32)
         grid = pv.ImageData(dimensions=rho.shape, spacing=layer.spacing, origin=layer.origin)
         grid.point_data["density"] = rho.ravel(order="F")
         grid.point_data.active_scalars_name = "density"
