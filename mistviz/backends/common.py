@@ -114,13 +114,19 @@ def _can_create_in(folder: Path) -> bool:
     return True
 
 
+#: zlib level of the PNGs written: at 1920x1080, level 3 takes 0.25 s and 14 % more
+#: bytes than the default 6 (0.73 s), which was half of a warm raster draft's time
+PNG_COMPRESS_LEVEL = 3
+
+
 def save_png(img: np.ndarray, path: str | Path) -> Path:
     """Write an (h, w, 3) uint8 image as PNG atomically (temporary name, rename)."""
     from PIL import Image
 
     path = Path(path)
     with atomic_path(path, suffix=".png") as tmp:
-        Image.fromarray(np.ascontiguousarray(img, dtype=np.uint8)).save(tmp, format="PNG")
+        Image.fromarray(np.ascontiguousarray(img, dtype=np.uint8)).save(
+            tmp, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
         publish_mode(tmp)
     return path
 

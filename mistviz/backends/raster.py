@@ -322,8 +322,9 @@ def _add_volumes(pv, pl, scene: Scene, quality: str) -> None:
         # most 16384 entries): fine steps keep the opacity right where a dense
         # mist saturates within the first few per cent of its density range
         k = display_gain(lin, C.mist_background(scene))
-        for r in np.linspace(0.0, rmax, OPACITY_SAMPLES):
-            otf.AddPoint(float(r), float(1.0 - np.exp(-k * layer.extinction * r * u)))
+        r = np.linspace(0.0, rmax, OPACITY_SAMPLES)
+        otf.FillFromDataPointer(len(r), np.ascontiguousarray(
+            np.column_stack([r, 1.0 - np.exp(-k * layer.extinction * r * u)]).ravel()))
         ctf = vtkColorTransferFunction()
         ctf.AddRGBPoint(0.0, *col)
         ctf.AddRGBPoint(rmax, *col)
