@@ -53,7 +53,7 @@ Why these dimensions (the paper gives only ``q``, ``d``, ``dt`` and the
 particle counts): at ``d = 0.5 cm`` (preset ``paper``) a
 tank 0.80 m long and 0.40 m deep below the apex holds 15,360 fluid particles,
 close to the paper's 26,958 - 11,775 = 15,183; the piston then rises at
-6.25 cm/s and can run for ``(tank_depth - 1.5 H_d) / V = 4.5 s`` before it
+6.25 cm/s and can run for ``(tank_depth - 1.5 H_d) / V = 4.48 s`` before it
 nears the crest. The paper's wall count (11,775 at d = 0.5 cm is 0.29 m^2 of
 wall material) implies solid-filled wall blocks; here the walls have the 2 +
 2 layers that the kernels (radius <= 4 d) can see, so the total count is
