@@ -176,7 +176,13 @@ stronger capillary pressure. So at approach-flow intensities measured on
 overfalls (0-3 %) the nappe leaves the crest with a connected surface, as
 Horeni's and Castillo et al.'s break-up lengths (1.7-2.3 m, beyond this
 0.6 m fall) also say; a Tu that shed drops right below the crest would be
-three to four times the measured values.
+three to four times the measured values. Measured at the paper preset over
+[1.5, 3] s (``gallery/breakup_vs_tu.py --preset paper``): at Tu = 0, 1.5 and
+3 % the nappe sheds 12, 11 and 4 isolated particles (6, 5 and 2 events,
+from the particle-scale roughness of its underside) and reaches the outflow
+level whole; at 8 % (We = 2.2) 22 in 9 events, their mean 0.22 m along the
+jet. The default's shedding is intermittent: the same run continued to
+4.48 s sheds 21 in 9 events over [2.5, 4] s.
 
 Discharge over the crest and the tank's storage (:func:`discharge_budget`):
 the piston supplies exactly ``q``, so a window's crest discharge above or
