@@ -382,11 +382,12 @@ def crop_volume(layer: VolumeLayer) -> VolumeLayer:
     the raster casts its rays through a smaller box (what it leaves out has an
     opacity under 1e-5 a cell)."""
     rho = np.asarray(layer.density, dtype=np.float64)
-    if rho.size == 0 or not rho.max() > 0.0:
+    peak = rho.max() if rho.size else 0.0
+    if not peak > 0.0:
         return layer
-    keep = np.round(rho / rho.max() * 65535.0) > 0
-    lo = [int(np.flatnonzero(keep.any(axis=tuple(a for a in range(3) if a != ax))).min()) for ax in range(3)]
-    hi = [int(np.flatnonzero(keep.any(axis=tuple(a for a in range(3) if a != ax))).max()) + 1 for ax in range(3)]
+    keep = np.round(rho / peak * 65535.0) > 0
+    kept = [np.flatnonzero(keep.any(axis=tuple(a for a in range(3) if a != ax))) for ax in range(3)]
+    lo, hi = [int(k[0]) for k in kept], [int(k[-1]) + 1 for k in kept]
     if lo == [0, 0, 0] and hi == list(rho.shape):
         return layer
     from dataclasses import replace

@@ -799,7 +799,6 @@ def crest_discharge(run_dir: str | Path, t_window=None, x_line: float = 0.0) -> 
     return {"q": float(np.nanmean(qs[sel])) if sel.any() else float("nan"), "t": ts, "q_t": qs}
 
 
-
 def discharge_budget(run_dir: str | Path, t_window) -> dict:
     """Where the crest's discharge over a window comes from: the piston's ``q`` and the tank's storage.
 
