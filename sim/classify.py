@@ -97,13 +97,12 @@ def surface_test(n, asym, n0, params: ClassifyParams):
 
 def labels_from_density(kind, n, asym, nfluid, n0, params: ClassifyParams):
     """Labels from precomputed density, asymmetry and fluid neighbour count (rules 1-3)."""
-    kind = np.asarray(kind)
-    label = np.full(len(kind), NONFLUID, np.int8)
-    fluid = kind == FLUID
-    surface = surface_test(n, asym, n0, params)
-    label[fluid] = np.where(nfluid[fluid] <= params.iso_neighbours, ISOLATED,
-                            np.where(surface[fluid], SURFACE, BULK))
-    return label
+    from .kernels.labels import labels
+
+    f64 = np.float64
+    return labels(np.ascontiguousarray(kind, np.int8), np.ascontiguousarray(n, f64), np.ascontiguousarray(asym, f64),
+                  np.ascontiguousarray(nfluid, np.int64), float(params.beta * n0), float(params.asym),
+                  int(params.iso_neighbours), float(params.beta_min * n0))
 
 
 @dataclass(frozen=True)
@@ -198,15 +197,7 @@ def update_isolation(state, new_label) -> None:
     NaN``. A particle labelled isolated whose ``iso_t0`` is unknown (NaN, for
     example in a state written by another code) starts its age now.
     """
-    new_label = np.asarray(new_label, np.int8)
-    t = float(state.t)
-    iso = new_label == ISOLATED
-    was = (state.label == ISOLATED) & np.isfinite(state.iso_t0)
-    born = iso & ~was
-    state.iso_t0[born] = t
-    state.iso_pos[born] = state.pos[born]
-    state.iso_age[iso] = t - state.iso_t0[iso]
-    state.iso_age[~iso] = 0.0
-    state.iso_t0[~iso] = np.nan
-    state.iso_pos[~iso] = np.nan
-    state.label[:] = new_label
+    from .kernels.labels import isolation
+
+    isolation(state.label, state.iso_t0, state.iso_pos, state.iso_age, state.pos,
+              np.ascontiguousarray(new_label, np.int8), float(state.t))

@@ -183,6 +183,24 @@ def _grid(pos: np.ndarray, r_cut: float, box=None):
     return h, float(lo[0]), float(lo[1]), nx, ny
 
 
+def cell_grid(pos: np.ndarray, r_cut: float) -> tuple:
+    """The binning of :func:`build_neighbours`: ``(spos, order, cell, cell_start, ny, nx, r2)``.
+
+    ``pos`` (N >= 1, C-contiguous float64) sorted into square cells of side at
+    least ``r_cut``: ``order`` the particles cell by cell, ``spos =
+    pos[order]``, ``cell`` the cell of each particle (``cx ny + cy``),
+    ``cell_start`` the CSR of the cells, ``r2 = r_cut^2``. A kernel that scans
+    the 3 x 3 cells around a particle as :func:`_scan_row` does meets its
+    neighbours in the order of its row of the list.
+    """
+    box = _bbox(pos)
+    if not box[4]:
+        raise ValueError("particle positions contain NaN or infinity")
+    h, x0, y0, nx, ny = _grid(pos, r_cut, box)
+    cell, cell_start, order = _bin(pos, h, x0, y0, nx, ny)
+    return _gather_pos(pos, order), order, cell, cell_start, ny, nx, float(r_cut) ** 2
+
+
 def build_neighbours(pos: np.ndarray, r_cut: float, active: np.ndarray | None = None):
     """CSR list of every pair closer than ``r_cut`` (cell-linked list).
 
@@ -211,21 +229,14 @@ def build_neighbours(pos: np.ndarray, r_cut: float, active: np.ndarray | None = 
         raise ValueError(f"r_cut must be a positive number, not {r_cut}")
     if N == 0:
         return np.zeros(1, np.int64), np.zeros(0, np.int64)
-    box = _bbox(pos)
-    if not box[4]:
-        raise ValueError("particle positions contain NaN or infinity")
     if active is None:
         active = np.ones(N, np.bool_)
     else:
         active = np.ascontiguousarray(active, dtype=np.bool_).reshape(N)
-    h, x0, y0, nx, ny = _grid(pos, r_cut, box)
-    cell, cell_start, order = _bin(pos, h, x0, y0, nx, ny)
-    r2 = float(r_cut) ** 2
+    spos, order, cell, cell_start, ny, nx, r2 = cell_grid(pos, r_cut)
     n_active = int(np.count_nonzero(active))
     if n_active < SERIAL_MAX_ROWS:
-        spos = pos[order]
         return _count_fill_serial(pos, spos, order, cell, cell_start, ny, nx, r2, np.flatnonzero(active))
-    spos = _gather_pos(pos, order)
     cnt = np.empty(N, np.int64)
     _count(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt)
     start = np.zeros(N + 1, np.int64)

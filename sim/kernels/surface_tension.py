@@ -73,9 +73,9 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-from .conf import JIT
+from .conf import JIT, JIT_PARALLEL
 from .weights import R_MIN_FRAC, lattice_offsets
 
 FLUID, SURFACE = 0, 1
@@ -157,38 +157,83 @@ def area_weight(r, r_st, l0):
 
 
 @njit(**JIT)
+def _normal(i, pos, start, idx, re):
+    """``sum_j w_ij r_ij`` of the standard weight over the pairs of ``i`` within ``re``: the inward normal."""
+    xi = pos[i, 0]
+    yi = pos[i, 1]
+    gx = 0.0
+    gy = 0.0
+    for k in range(start[i], start[i + 1]):
+        j = idx[k]
+        dx = pos[j, 0] - xi
+        dy = pos[j, 1] - yi
+        r = np.sqrt(dx * dx + dy * dy)
+        if r <= re:
+            w = re / max(r, R_MIN_FRAC * re) - 1.0
+            gx += w * dx
+            gy += w * dy
+    return gx, gy
+
+
+@njit(**JIT)
+def _set_force(i, gx, gy, g, cnt, r_st, l0, c0, f_flat, coef, model, out, kappa):
+    """The curvature from the weighted count ``cnt`` and the force along the normal ``(gx, gy)``, ``g`` its length."""
+    F = cnt / c0 - f_flat + 0.5
+    kap = curvature_from_fraction(F, r_st, model)
+    kap = min(max(kap, -2.0 / l0), 2.0 / l0)
+    kappa[i] = kap
+    out[i, 0] = coef * kap * gx / g
+    out[i, 1] = coef * kap * gy / g
+
+
+@njit(**JIT_PARALLEL)
 def _surface_tension_kernel(pos, rows, start, idx, re, cstart, cidx, r_st, l0, c0, f_flat, coef, model, out, kappa):
-    """The force on the listed surface rows (``out`` and ``kappa`` zero elsewhere). Serial: the
-    rows are a few hundred, and waking the threads cost more than they saved."""
-    for i in rows:
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        gx = 0.0
-        gy = 0.0
-        for k in range(start[i], start[i + 1]):
-            j = idx[k]
-            dx = pos[j, 0] - xi
-            dy = pos[j, 1] - yi
-            r = np.sqrt(dx * dx + dy * dy)
-            if r <= re:
-                w = re / max(r, R_MIN_FRAC * re) - 1.0
-                gx += w * dx
-                gy += w * dy
+    """The force on the listed surface rows (``out`` and ``kappa`` zero elsewhere), the counting
+    circle's pairs from the list ``(cstart, cidx)``. The rows are shared among the threads."""
+    for m in prange(rows.shape[0]):
+        i = rows[m]
+        gx, gy = _normal(i, pos, start, idx, re)
         g = np.sqrt(gx * gx + gy * gy)
         if g == 0.0:
             continue
+        xi = pos[i, 0]
+        yi = pos[i, 1]
         cnt = 0.0
         for k in range(cstart[i], cstart[i + 1]):
             j = cidx[k]
             dx = pos[j, 0] - xi
             dy = pos[j, 1] - yi
             cnt += area_weight(np.sqrt(dx * dx + dy * dy), r_st, l0)
-        F = cnt / c0 - f_flat + 0.5
-        kap = curvature_from_fraction(F, r_st, model)
-        kap = min(max(kap, -2.0 / l0), 2.0 / l0)
-        kappa[i] = kap
-        out[i, 0] = coef * kap * gx / g
-        out[i, 1] = coef * kap * gy / g
+        _set_force(i, gx, gy, g, cnt, r_st, l0, c0, f_flat, coef, model, out, kappa)
+
+
+@njit(**JIT_PARALLEL)
+def _surface_tension_cells(pos, rows, start, idx, re, spos, order, cell, cell_start, ny, nx, r2, r_st, l0, c0,
+                           f_flat, coef, model, out, kappa):
+    """:func:`_surface_tension_kernel` with the counting circle's pairs found in the cells of a grid
+    (:func:`sim.kernels.neighbours.build_neighbours`'s binning, radius ``sqrt(r2)``), in the order
+    that function would list them: the same sums without writing the list."""
+    for m in prange(rows.shape[0]):
+        i = rows[m]
+        gx, gy = _normal(i, pos, start, idx, re)
+        g = np.sqrt(gx * gx + gy * gy)
+        if g == 0.0:
+            continue
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        c = cell[i]
+        cx = c // ny
+        cy = c - cx * ny
+        cnt = 0.0
+        for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
+            for ay in range(max(cy - 1, 0), min(cy + 2, ny)):
+                b = ax * ny + ay
+                for q in range(cell_start[b], cell_start[b + 1]):
+                    dx = spos[q, 0] - xi
+                    dy = spos[q, 1] - yi
+                    if dx * dx + dy * dy <= r2 and order[q] != i:
+                        cnt += area_weight(np.sqrt(dx * dx + dy * dy), r_st, l0)
+        _set_force(i, gx, gy, g, cnt, r_st, l0, c0, f_flat, coef, model, out, kappa)
 
 
 @lru_cache(maxsize=32)
@@ -231,7 +276,7 @@ def surface_tension_accel(pos, kind, label, n, start, idx, re, n0, d, sigma, rho
     -------
     acc : (N, 2) float64 (m/s^2); with ``return_kappa`` also ``kappa`` (N,).
     """
-    from .neighbours import build_neighbours
+    from .neighbours import cell_grid
 
     pos = np.ascontiguousarray(pos, dtype=np.float64).reshape(-1, 2)
     N = len(pos)
@@ -248,12 +293,13 @@ def surface_tension_accel(pos, kind, label, n, start, idx, re, n0, d, sigma, rho
     surf = label == SURFACE
     if N and surf.any() and sigma > 0:
         c0, f_flat = count_reference(round(float(r_st) / d, 9))
-        if list_radius is not None and list_radius >= r_st + 0.5 * d:
-            cstart, cidx = np.asarray(start, np.int64), np.asarray(idx, np.int64)
-        else:
-            cstart, cidx = build_neighbours(pos, float(r_st) + 0.5 * d, surf)
         rows = np.flatnonzero(surf & (kind == FLUID) & (n < n0))
-        _surface_tension_kernel(pos, rows, np.asarray(start, np.int64), np.asarray(idx, np.int64),
-                                float(re), cstart, cidx, float(r_st), float(d), float(c0), float(f_flat),
-                                float(sigma) / (float(rho) * d), CURVATURE[curvature], out, kappa)
+        start, idx = np.asarray(start, np.int64), np.asarray(idx, np.int64)
+        consts = (float(r_st), float(d), float(c0), float(f_flat), float(sigma) / (float(rho) * d),
+                  CURVATURE[curvature], out, kappa)
+        if list_radius is not None and list_radius >= r_st + 0.5 * d:
+            _surface_tension_kernel(pos, rows, start, idx, float(re), start, idx, *consts)
+        else:   # the pairs within r_st + d/2 of the surface rows, from the cells of a list built for them
+            grid = cell_grid(pos, float(r_st) + 0.5 * d)
+            _surface_tension_cells(pos, rows, start, idx, float(re), *grid, *consts)
     return (out, kappa) if return_kappa else out
