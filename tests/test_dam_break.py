@@ -23,6 +23,8 @@ import importlib.util
 import pathlib
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import pytest
 
 from sim import validation as V
@@ -118,6 +120,26 @@ def test_cluster_front_ignores_spray_and_edge_front_adds_half_a_particle():
     assert front_position_cluster(s) == pytest.approx(0.095)
     # the edge front counts the pair (not isolated) and adds d/2
     assert front_position(s, 0.1) == pytest.approx(0.165)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 300), st.floats(0.5, 3.0), st.integers(1, 4))
+def test_cluster_front_is_that_of_counting_every_particles_neighbours(seed, n, spread, min_neighbours):
+    """The front's search from the right gives the particle a k-d tree count over the whole cloud gives."""
+    from scipy.spatial import cKDTree
+
+    from sim.cases.dam_break import front_position_cluster
+
+    d = 0.01
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0.0, spread * d * np.sqrt(n), (n, 2))
+    s = assemble(pos, [], d)
+    r = 2.0 * d * (1.0 - 1e-12)
+    counts = cKDTree(s.pos).query_ball_point(s.pos, r, return_length=True) - 1
+    ok = counts >= min_neighbours
+    want = float(s.pos[ok, 0].max()) if ok.any() else float("nan")
+    got = front_position_cluster(s, min_neighbours)
+    assert got == want or (np.isnan(got) and np.isnan(want))
 
 
 def _load_gallery():

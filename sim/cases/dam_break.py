@@ -71,16 +71,15 @@ def front_position(state, a: float) -> float:
 def front_position_cluster(state, min_neighbours: int = 3, radius: float = 2.0) -> float:
     """The front (m) as the largest ``x`` of a fluid particle with at least
     ``min_neighbours`` other fluid particles closer than ``radius * d``."""
-    from scipy.spatial import cKDTree
+    from ..kernels.neighbours import rightmost_clustered
 
     f = state.kind == FLUID
-    pos = state.pos[f]
+    pos = np.ascontiguousarray(state.pos[f], dtype=np.float64)
     if len(pos) <= min_neighbours:
         return float("nan")
     r = radius * state.d * (1.0 - 1e-12)  # strictly closer than radius * d
-    counts = cKDTree(pos).query_ball_point(pos, r, return_length=True) - 1
-    ok = counts >= min_neighbours
-    return float(pos[ok, 0].max()) if ok.any() else float("nan")
+    i = rightmost_clustered(pos, r * r, int(min_neighbours))
+    return float(pos[i, 0]) if i >= 0 else float("nan")
 
 
 def time_scale(a: float, g: float) -> float:

@@ -344,3 +344,37 @@ def subset_neighbours(start, idx, keep):
                 k += 1
         new_start[new_index[i] + 1] = k
     return new_start, new_idx[:k].copy()
+
+
+@njit(**JIT)
+def rightmost_clustered(pos, r2, min_neighbours):
+    """The particle of largest ``x`` with at least ``min_neighbours`` others within ``sqrt(r2)``, or -1.
+
+    The particles in decreasing ``x``, each tested against those within
+    ``sqrt(r2)`` of it in ``x`` (found by bisection in the sorted ``x``) until
+    one passes: the answer of counting every particle's neighbours (a
+    k-d tree over the cloud) at the cost of the sort and the few tested,
+    where the front of a dam break has at most a handful of spray drops
+    ahead of it.
+    """
+    N = pos.shape[0]
+    order = np.argsort(pos[:, 0])
+    xs = np.empty(N)
+    for s in range(N):
+        xs[s] = pos[order[s], 0]
+    reach = np.sqrt(r2) * (1.0 + 1e-9)      # a window in x that holds every neighbour, rounding included
+    for q in range(N - 1, -1, -1):
+        i = order[q]
+        lo = np.searchsorted(xs, xs[q] - reach)
+        hi = np.searchsorted(xs, xs[q] + reach, side="right")
+        c = 0
+        for s in range(lo, hi):
+            j = order[s]
+            if j != i:
+                dx = pos[j, 0] - pos[i, 0]
+                dy = pos[j, 1] - pos[i, 1]
+                if dx * dx + dy * dy <= r2:
+                    c += 1
+                    if c >= min_neighbours:
+                        return i
+    return -1
