@@ -250,6 +250,7 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
                    desc=f"{case}", mininterval=0.5 if sys.stderr.isatty() else 30.0,
                    bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
     dt = 0.0
+    before = None
     t_checkpoint = state.t
     stop = _StopRequest()
     try:
@@ -263,7 +264,7 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
             dt = step_toward(scheme.stable_dt(state), t_target - state.t)
             if not dt > 0 or not np.isfinite(dt):
                 raise DivergenceError(state.step, state.t, f"the time step became {dt!r}")
-            before = state.copy()
+            before = state.copy(into=before)     # the arrays of the last step's copy, when they fit
             try:
                 info = scheme.step(state, dt)
             except DivergenceError:

@@ -43,6 +43,26 @@ def test_round_trip_is_exact(tmp_path):
     assert data["kind"].dtype == np.int8 and data["id"].dtype == np.int64
 
 
+def test_a_copy_into_an_earlier_one_reuses_its_arrays_and_owns_its_values():
+    from sim.state import PER_PARTICLE
+
+    s = _state()
+    first = s.copy()
+    s.pos += 1.0
+    s.t, s.step = 0.25, 18
+    again = s.copy(into=first)
+    assert again is first
+    for name in PER_PARTICLE:
+        np.testing.assert_array_equal(getattr(again, name), getattr(s, name), err_msg=name)
+        assert not np.shares_memory(getattr(again, name), getattr(s, name)), name
+    assert (again.t, again.step, again.removed) == (0.25, 18, 3)
+    s.vel[:] = 0.0                   # the source changes after the copy: the copy keeps its values
+    assert np.abs(again.vel).max() > 0
+    fewer = s.subset(np.arange(s.N) < 10)
+    other = fewer.copy(into=first)   # a different count: new arrays, the earlier copy untouched
+    assert other is not first and other.N == 10 and first.N == s.N
+
+
 def test_failed_write_leaves_no_file(tmp_path):
     target = tmp_path / "x.npz"
     with pytest.raises(RuntimeError):
