@@ -285,19 +285,19 @@ class MPSScheme:
         """The depth bound of :meth:`stable_dt` (s): ``depth_courant d / sqrt(g (H + DEPTH_OFFSET d))``."""
         cfg = self.cfg
         head = 0.0
-        p = state.p[state.kind == FLUID]
-        if len(p):
-            pm = float(np.median(p))
-            if np.isfinite(pm) and pm > 0:
-                head = 2.0 * pm / (cfg.rho * cfg.g)
+        pm = float(ops.median_of_kind(state.p, state.kind, FLUID))     # NaN without fluid
+        if np.isfinite(pm) and pm > 0:
+            head = 2.0 * pm / (cfg.rho * cfg.g)
         return cfg.depth_courant * cfg.d / float(np.sqrt(cfg.g * (head + DEPTH_OFFSET * cfg.d)))
 
     # ------------------------------------------------------------------ the step
-    def step(self, state: ParticleState, dt: float) -> dict:
+    def step(self, state: ParticleState, dt: float, *, stable: float | None = None) -> dict:
         """Advance ``state`` in place by one step of at most ``dt``.
 
         A ``dt`` above :meth:`stable_dt` is reduced to it; the step taken is
-        ``info["dt"]``.
+        ``info["dt"]``. ``stable``: :meth:`stable_dt` of this very state, when
+        the caller has just computed it (the time loop), so that it is not
+        computed again.
 
         Returns
         -------
@@ -320,7 +320,7 @@ class MPSScheme:
         if threads != before:
             numba.set_num_threads(threads)
         try:
-            info = self._step(state, dt)
+            info = self._step(state, dt, stable)
         finally:
             if threads != before:
                 numba.set_num_threads(before)
@@ -334,12 +334,12 @@ class MPSScheme:
             return 1
         return most if self.cfg.threads <= 0 else min(self.cfg.threads, most)
 
-    def _step(self, state: ParticleState, dt: float) -> dict:
+    def _step(self, state: ParticleState, dt: float, stable: float | None = None) -> dict:
         """One step of at most ``dt`` on the current thread count (:meth:`step`): the parts 1-7 in turn."""
         t_begin = time.perf_counter()
         if not state.is_finite():
             raise DivergenceError(state.step, state.t, "the particle state holds NaN or infinite values")
-        h = self.stable_dt(state)
+        h = self.stable_dt(state) if stable is None else float(stable)
         dt = float(min(dt, h))
         if not dt > 0:
             raise DivergenceError(state.step, state.t, f"the time step {dt} is not positive")

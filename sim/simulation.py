@@ -261,12 +261,13 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
             if max_steps is not None and steps_here >= max_steps:
                 break
             t_target = min(t_next, t_end)
-            dt = step_toward(scheme.stable_dt(state), t_target - state.t)
+            h = scheme.stable_dt(state)
+            dt = step_toward(h, t_target - state.t)
             if not dt > 0 or not np.isfinite(dt):
                 raise DivergenceError(state.step, state.t, f"the time step became {dt!r}")
             before = state.copy(into=before)     # the arrays of the last step's copy, when they fit
             try:
-                info = scheme.step(state, dt)
+                info = scheme.step(state, dt, stable=h)
             except DivergenceError:
                 io.write_snapshot(out / LAST_GOOD, before)
                 raise

@@ -10,6 +10,8 @@ linear field ``p = a x + b y`` (with ``p_i`` itself as the shift) within 2 %.
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sim.cases.base import lattice
 from sim.classify import ClassifyParams, classify_particles
@@ -183,3 +185,16 @@ def test_gradient_models_are_registered_by_their_configuration_names_and_give_a_
                 assert err < 1e-9
             else:
                 assert err > 0.01
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.floats(-1e6, 1e6) | st.just(float("nan")), max_size=60), st.integers(0, 2**32 - 1))
+def test_median_of_kind_is_numpys_median_of_the_selection(values, seed):
+    from sim.kernels.operators import median_of_kind
+
+    a = np.array(values, dtype=np.float64)
+    kind = np.random.default_rng(seed).integers(0, 3, len(a)).astype(np.int8)
+    sel = a[kind == 0]
+    want = np.median(sel) if len(sel) else np.nan
+    got = median_of_kind(a, kind, 0)
+    assert got == want or (np.isnan(got) and np.isnan(want))

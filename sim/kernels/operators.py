@@ -667,6 +667,26 @@ def max_speed(vel, kind, only):
 
 
 @njit(**JIT)
+def median_of_kind(a, kind, only):
+    """``np.median(a[kind == only])`` (NaN for none), without numpy's mask, copy and partition calls."""
+    n = 0
+    for i in range(a.shape[0]):
+        if kind[i] == only:
+            n += 1
+    if n == 0:
+        return np.nan
+    sel = np.empty(n)
+    n = 0
+    for i in range(a.shape[0]):
+        if kind[i] == only:
+            if np.isnan(a[i]):
+                return np.nan       # numpy's answer, whatever order the selection meets the values in
+            sel[n] = a[i]
+            n += 1
+    return np.median(sel)
+
+
+@njit(**JIT)
 def explicit_update(vel, pos, kind, lap, nu, st, gy, dt):
     """``u* = u + dt (nu lap + g + st)`` on fluid particles, ``r* = r + dt u*`` on all.
 
