@@ -69,23 +69,29 @@ def model(name: str, a: tuple, out) -> tuple[int, int, float, float, float] | No
         row_b = 8 + 1 + 16 + 5 * 8 + (16 if with_div else 0) + (32 if with_lap else 0)
         flops = 14 + (8 if wk2 >= 0 else 0) + (9 if with_div else 0) + (7 if with_lap else 0)
         return m, p, row_b * len(pos) + 8 * p, (17 + 16 * with_div + 16 * with_lap) * p, flops * p
-    if name in ("_count", "_fill"):
-        pos, spos, order, cell, cell_start, ny, nx, r2, active = a[:9]
+    if name == "_rooms":
+        cell, cell_start, ny, nx, active = a[:5]
+        m = int(np.count_nonzero(active))
+        return m, 0, 8 * 2 * len(cell) + 8 * 6 * m, 0, 6 * m
+    if name == "_fill":
+        pos, spos, order, cell, cell_start, ny, nx, r2, active, room_start, room = a[:11]
         cand = _candidates(cell, cell_start, ny, nx, active)
-        n_out = len(a[10]) - 1 if name == "_fill" else 0
-        return int(np.count_nonzero(active)), cand, 8 * 3 * len(pos) + 8 * n_out, 24 * cand, 6 * cand
-    if name in ("_sub_count", "_sub_fill"):
+        return int(np.count_nonzero(active)), cand, 8 * 4 * len(pos) + 8 * cand, 24 * cand, 6 * cand
+    if name == "_sub_fill":
         pos, start, idx = a[:3]
         m, p = _row_pairs(start)
-        n_out = len(a[5]) - 1 if name == "_sub_fill" else 0
-        return m, p, 24 * len(pos) + 8 * p + 8 * n_out, 16 * p, 5 * p
-    if name in ("_row_counts", "_row_fill"):
+        return m, p, 24 * len(pos) + 16 * p, 16 * p, 5 * p
+    if name in ("_compact", "_compact_rows"):
+        out_idx = a[3] if name == "_compact" else a[4]
+        n_rows = len(a[2]) - 1 if name == "_compact" else len(a[3]) - 1
+        per = 16 if name == "_compact" else 8 + out_idx.itemsize + 16
+        return n_rows, len(out_idx), 24 * n_rows + per * len(out_idx), 0, 0
+    if name == "_row_fill":
         pos, kind, unk, urows, start, idx = a[:6]
         rows = np.zeros(len(pos), bool)
         rows[urows] = True
         m, p = _row_pairs(start, rows)
-        nnz = len(a[15]) - 1 if name == "_row_fill" else 0
-        return m, p, 8 * 3 * m + 8 * p + 16 * nnz, 25 * p, (5 if name == "_row_counts" else 14) * p
+        return m, p, 8 * 4 * m + 8 * p + 16 * (p + m), 25 * p, 14 * p
     if name in ("corrected_gradient", "wall_pressure", "laplacian_vector", "strain_rate", "eddy_laplacian",
                 "collision", "pair_repulsion"):
         if name == "corrected_gradient":

@@ -81,10 +81,11 @@ def _scan_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, k):
 
 
 @njit(**JIT)
-def _fill_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, k, end, spare):
+def _fill_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, k):
     """:func:`_scan_row` writing every candidate and advancing only past a neighbour: no branch to
     mispredict (a third of the candidates are neighbours, in no pattern; the branchy form took 3.5
-    times as long). A write past the row's last neighbour goes to ``idx[spare]``, which no row owns."""
+    times as long). ``idx[k:]`` must have room for every candidate (:func:`_rooms`); returns the end
+    of the row."""
     xi = pos[i, 0]
     yi = pos[i, 1]
     c = cell[i]
@@ -97,25 +98,37 @@ def _fill_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, k, end, sp
                 dx = spos[s, 0] - xi
                 dy = spos[s, 1] - yi
                 j = order[s]
-                idx[k if k < end else spare] = j
+                idx[k] = j
                 if dx * dx + dy * dy <= r2 and j != i:
                     k += 1
+    return k
 
 
 @njit(**JIT_PARALLEL)
-def _count(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt):
-    none = np.zeros(0, np.int64)
-    for i in prange(pos.shape[0]):
-        cnt[i] = _scan_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, none, 0) if active[i] else 0
+def _rooms(cell, cell_start, ny, nx, active, cap):
+    """``cap[i]``: the candidates of an active ``i`` (the particles of the 3 x 3 cells round it, itself
+    included), 0 for the others: a row's room, which its neighbours never outgrow."""
+    for i in prange(cell.shape[0]):
+        if not active[i]:
+            cap[i] = 0
+            continue
+        c = cell[i]
+        cx = c // ny
+        cy = c - cx * ny
+        t = 0
+        for ax in range(max(cx - 1, 0), min(cx + 2, nx)):     # a column's cells are consecutive
+            t += cell_start[ax * ny + min(cy + 2, ny)] - cell_start[ax * ny + max(cy - 1, 0)]
+        cap[i] = t
 
 
 @njit(**JIT_PARALLEL)
-def _fill(pos, spos, order, cell, cell_start, ny, nx, r2, active, start, idx):
-    """Rows of the active particles into ``idx``, whose last element is the spare of :func:`_fill_row`."""
-    spare = idx.shape[0] - 1
+def _fill(pos, spos, order, cell, cell_start, ny, nx, r2, active, room_start, room, cnt):
+    """Rows of the active particles, each in its room of ``room`` (:func:`_rooms`); ``cnt`` their lengths."""
     for i in prange(pos.shape[0]):
+        cnt[i] = 0
         if active[i]:
-            _fill_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, start[i], start[i + 1], spare)
+            a = room_start[i]
+            cnt[i] = _fill_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, room, a) - a
 
 
 @njit(**JIT)
@@ -238,44 +251,44 @@ def build_neighbours(pos: np.ndarray, r_cut: float, active: np.ndarray | None = 
     if n_active < SERIAL_MAX_ROWS:
         return _count_fill_serial(pos, spos, order, cell, cell_start, ny, nx, r2, np.flatnonzero(active))
     cnt = np.empty(N, np.int64)
-    _count(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt)
+    _rooms(cell, cell_start, ny, nx, active, cnt)
+    room_start = np.zeros(N + 1, np.int64)
+    np.cumsum(cnt, out=room_start[1:])
+    room = np.empty(room_start[-1], np.int64)
+    _fill(pos, spos, order, cell, cell_start, ny, nx, r2, active, room_start, room, cnt)
     start = np.zeros(N + 1, np.int64)
     np.cumsum(cnt, out=start[1:])
-    idx = np.empty(start[-1] + 1, np.int64)
-    _fill(pos, spos, order, cell, cell_start, ny, nx, r2, active, start, idx)
-    return start, idx[:-1]
+    idx = np.empty(start[-1], np.int64)
+    _compact(room_start, room, start, idx)
+    return start, idx
 
 
 @njit(**JIT_PARALLEL)
-def _sub_count(pos, start, idx, r2, cnt):
+def _sub_fill(pos, start, idx, r2, room, cnt):
+    """Rows of :func:`restrict_neighbours`, each kept in the room of its row of ``idx`` in ``room``
+    (``cnt`` the pairs kept): every pair is written and the place advances past the kept ones only
+    (as :func:`_fill_row`); a row never outgrows its room, so no counting pass comes first."""
     N = start.shape[0] - 1
     for i in prange(N):
-        k = 0
+        k = start[i]
         for s in range(start[i], start[i + 1]):
             j = idx[s]
             dx = pos[j, 0] - pos[i, 0]
             dy = pos[j, 1] - pos[i, 1]
+            room[k] = j
             if dx * dx + dy * dy <= r2:
                 k += 1
-        cnt[i] = k
+        cnt[i] = k - start[i]
 
 
 @njit(**JIT_PARALLEL)
-def _sub_fill(pos, start, idx, r2, sub_start, sub_idx):
-    """Rows of :func:`restrict_neighbours` into ``sub_idx``, whose last element is a spare that no row
-    owns: every pair is written and the place advances past the kept ones only (as :func:`_fill_row`)."""
-    N = start.shape[0] - 1
-    spare = sub_idx.shape[0] - 1
-    for i in prange(N):
-        k = sub_start[i]
-        end = sub_start[i + 1]
-        for s in range(start[i], start[i + 1]):
-            j = idx[s]
-            dx = pos[j, 0] - pos[i, 0]
-            dy = pos[j, 1] - pos[i, 1]
-            sub_idx[k if k < end else spare] = j
-            if dx * dx + dy * dy <= r2:
-                k += 1
+def _compact(room_start, room, sub_start, sub_idx):
+    """The first ``sub_start[i + 1] - sub_start[i]`` entries of each row's room, packed (CSR)."""
+    for i in prange(sub_start.shape[0] - 1):
+        a = room_start[i]
+        b = sub_start[i]
+        for k in range(sub_start[i + 1] - b):
+            sub_idx[b + k] = room[a + k]
 
 
 def restrict_neighbours(pos: np.ndarray, start: np.ndarray, idx: np.ndarray, r_cut: float):
@@ -289,13 +302,13 @@ def restrict_neighbours(pos: np.ndarray, start: np.ndarray, idx: np.ndarray, r_c
     """
     N = len(start) - 1
     cnt = np.empty(N, np.int64)
-    r2 = float(r_cut) ** 2
-    _sub_count(pos, start, idx, r2, cnt)
+    room = np.empty(len(idx), np.int64)
+    _sub_fill(pos, start, idx, float(r_cut) ** 2, room, cnt)
     sub_start = np.zeros(N + 1, np.int64)
     np.cumsum(cnt, out=sub_start[1:])
-    sub_idx = np.empty(sub_start[-1] + 1, np.int64)
-    _sub_fill(pos, start, idx, r2, sub_start, sub_idx)
-    return sub_start, sub_idx[:-1]
+    sub_idx = np.empty(sub_start[-1], np.int64)
+    _compact(start, room, sub_start, sub_idx)
+    return sub_start, sub_idx
 
 
 @njit(**JIT)

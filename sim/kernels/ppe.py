@@ -99,41 +99,21 @@ SOURCES = {"standard": source_standard, "mixed": source_mixed, "higher_order": s
 
 
 @njit(**JIT_PARALLEL)
-def _row_counts(pos, kind, unk, urows, start, idx, re):
-    """Entries of each row: the diagonal and the unknown neighbours within ``re`` (the test of :func:`_row_fill`)."""
-    M = urows.shape[0]
-    cnt = np.empty(M, np.int64)
-    for m in prange(M):
-        i = urows[m]
-        c = 1
-        for k in range(start[i], start[i + 1]):
-            j = idx[k]
-            if unk[j] >= 0:
-                dx = pos[j, 0] - pos[i, 0]
-                dy = pos[j, 1] - pos[i, 1]
-                if np.sqrt(dx * dx + dy * dy) <= re:
-                    c += 1
-        cnt[m] = c
-    return cnt
-
-
-@njit(**JIT_PARALLEL)
 def _row_fill(pos, kind, unk, urows, start, idx, re, wk, shift, mirror, rho, gx, gy, pold,
-              indptr, indices, data, diag, ghost):
-    """The rows of :func:`assemble_ppe`; ``indices`` and ``data`` end in a spare element that no row owns.
+              cap, indices, data, cnt, diag, ghost):
+    """The rows of :func:`assemble_ppe`, each in its own room ``cap[m]:cap[m + 1]`` of ``indices`` and
+    ``data`` (the diagonal and every pair of its list: never short); ``cnt[m]`` the entries it keeps.
 
     Every fluid or wall neighbour is written at the row's next free place
-    (or the spare, once the row is full) and the place advances only past an
-    unknown within ``re``: no branch to mispredict on the many pairs of the
-    list's skin (the weight is 0 beyond ``re``, so adding it to the diagonal
-    changes nothing).
+    and the place advances only past an unknown within ``re``: no branch to
+    mispredict on the many pairs of the list's skin (the weight is 0 beyond
+    ``re``, so adding it to the diagonal changes nothing). The rooms spare
+    a counting pass over the pairs; :func:`_compact_rows` packs them.
     """
     M = urows.shape[0]
-    spare = indices.shape[0] - 1
     for m in prange(M):
         i = urows[m]
-        p = indptr[m] + 1
-        end = indptr[m + 1]
+        p = cap[m] + 1
         s = 0.0
         gsum = 0.0
         for k in range(start[i], start[i + 1]):
@@ -157,15 +137,26 @@ def _row_fill(pos, kind, unk, urows, start, idx, re, wk, shift, mirror, rho, gx,
             r = np.sqrt(dx * dx + dy * dy)
             w = weight(r, re, wk)       # 0 beyond re
             s += w
-            q = p if p < end else spare
-            indices[q] = unk[j]
-            data[q] = -w
+            indices[p] = unk[j]
+            data[p] = -w
             if r <= re and unk[j] >= 0:
                 p += 1
-        indices[indptr[m]] = m
-        data[indptr[m]] = s + shift
+        indices[cap[m]] = m
+        data[cap[m]] = s + shift
+        cnt[m] = p - cap[m]
         diag[m] = s + shift
         ghost[m] = gsum
+
+
+@njit(**JIT_PARALLEL)
+def _compact_rows(cap, indices, data, indptr, out_indices, out_data):
+    """The kept entries of each room of :func:`_row_fill`, packed in CSR order."""
+    for m in prange(indptr.shape[0] - 1):
+        a = cap[m]
+        b = indptr[m]
+        for k in range(indptr[m + 1] - b):
+            out_indices[b + k] = indices[a + k]
+            out_data[b + k] = data[a + k]
 
 
 @njit(**JIT_PARALLEL)
@@ -210,19 +201,27 @@ def assemble_ppe(pos, kind, unknown, start, idx, re, wk, shift, *, mirror=False,
         (zero without ``mirror``).
     """
     urows = np.flatnonzero(unknown).astype(np.int64)
+    M = len(urows)
     unk = np.full(len(pos), -1, np.int64)
-    unk[urows] = np.arange(len(urows))
-    cnt = _row_counts(pos, kind, unk, urows, start, idx, re)
-    indptr = np.zeros(len(urows) + 1, np.int64)
-    np.cumsum(cnt, out=indptr[1:])
-    indices = np.empty(indptr[-1] + 1, np.int64)      # + the spare of _row_fill
-    data = np.empty(indptr[-1] + 1)
-    diag = np.empty(len(urows))
-    ghost = np.empty(len(urows))
+    unk[urows] = np.arange(M)
+    cap = np.zeros(M + 1, np.int64)          # a room for the diagonal and every pair of each row
+    np.cumsum(start[urows + 1] - start[urows] + 1, out=cap[1:])
+    room_indices = np.empty(cap[-1], np.int64)
+    room_data = np.empty(cap[-1])
+    cnt = np.empty(M, np.int64)
+    diag = np.empty(M)
+    ghost = np.empty(M)
     pold = np.zeros(len(pos)) if p_old is None else np.ascontiguousarray(p_old, dtype=np.float64)
     _row_fill(pos, kind, unk, urows, start, idx, re, wk, float(shift), bool(mirror), float(rho),
-              float(g[0]), float(g[1]), pold, indptr, indices, data, diag, ghost)
-    A = sp.csr_matrix((data[:-1], indices[:-1], indptr), shape=(len(urows), len(urows)))
+              float(g[0]), float(g[1]), pold, cap, room_indices, room_data, cnt, diag, ghost)
+    indptr = np.zeros(M + 1, np.int64)
+    np.cumsum(cnt, out=indptr[1:])
+    small = max(M, int(indptr[-1])) < np.iinfo(np.int32).max     # scipy's own index type: no cast later
+    itype = np.int32 if small else np.int64
+    indices = np.empty(indptr[-1], itype)
+    data = np.empty(indptr[-1])
+    _compact_rows(cap, room_indices, room_data, indptr, indices, data)
+    A = sp.csr_matrix((data, indices, indptr.astype(itype)), shape=(M, M))
     return A, urows, diag, ghost
 
 
