@@ -31,6 +31,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 # ---- constants --------------------------------------------------------------
 PARTS = ("lists", "explicit", "assemble", "solve", "correct", "classify", "total")
 WARMUP_STEPS = 3
@@ -140,11 +142,16 @@ def main(argv=None) -> int:
         procs[name], hello = _spawn(root, run, dict(e.split("=", 1) for e in args.env))
         print(f"{name}: sim from {hello['sim']}, {hello['N']} particles, {hello['frame']} (t = {hello['t']:.3f} s)")
     best = {}
-    for _ in range(args.repeat):
-        for name, p in procs.items():
-            out = _ask(p, args.steps)
+    ratios = []     # base / this of each round: the two blocks of a round ran within a second of each other
+    names = list(procs)
+    for k in range(args.repeat):
+        got = {}
+        for name in (names if k % 2 == 0 else names[::-1]):    # ABBA: neither goes first every time
+            got[name] = out = _ask(procs[name], args.steps)
             if name not in best or out["total"] < best[name]["total"]:
                 best[name] = out
+        if len(got) == 2:
+            ratios.append(got["base"]["total"] / got["this"]["total"])
     for p in procs.values():
         p.stdin.close()
         p.wait()
@@ -154,7 +161,9 @@ def main(argv=None) -> int:
           + ", ".join(f"{n} {b['ppe_iters']}" for n, b in best.items()) + ")")
     print(_table(best))
     if "base" in best:
-        print(f"\nspeed-up this / base: {best['base']['total'] / best['this']['total']:.2f}x")
+        q = np.percentile(ratios, [25, 50, 75])
+        print(f"\nspeed-up this / base: {best['base']['total'] / best['this']['total']:.2f}x (best blocks); "
+              f"per round median {q[1]:.2f}x, quartiles {q[0]:.2f}-{q[2]:.2f}x over {len(ratios)} rounds")
     print(f"load average before {load0[0]:.2f}, after {load1[0]:.2f}; {time.perf_counter() - t0:.0f} s")
     return 0
 
