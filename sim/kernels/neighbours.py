@@ -7,8 +7,12 @@ expression both ways), so ``j`` lists ``i`` whenever ``i`` lists ``j``.
 
 Method: the particles are binned into square cells of side ``h >= r_cut``
 (counting sort, positions copied in cell order for locality); each particle
-scans the 3 x 3 cells around its own. Two passes over the particles, in
-parallel: count the neighbours of each row, prefix sum, fill. Cells are
+scans the 3 x 3 cells around its own. In parallel: each row gets a room
+as large as its candidates (the particles of those cells, counted from the
+cell pointers), one pass fills the rooms with the neighbours and counts them,
+and the rooms are packed after a prefix sum (one pass over the pairs
+instead of a counting pass and a fill: 3.4-4.1 against 5.5-6.0 ms for the
+15.6k particles of a paper-preset frame). Cells are
 clamped to the bounding box, and the cell side is enlarged when the box would
 need more than about ``4 N`` cells (a stray particle far away): both keep the
 result exact and only cost time.
