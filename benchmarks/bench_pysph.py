@@ -5,7 +5,9 @@ and 2 m high against the left wall of a 4 m tank) for 1 s of simulated time
 at each particle spacing of ``--d``, in this project (``sim.cases.dam_break``
 with ``a = 1``) and in PySPH (WCSPH, OpenMP on every core, a fixed time step:
 the example's adaptive step, CFL 0.3, blows up near t = 0.94 s, as PySPH's
-issue 384 reports), the two alternating at each spacing, and prints the
+issue 384 reports), this project once before PySPH and once after at each
+spacing (the machine's speed drifts over minutes: the ratio is given to the
+slower of its two runs, and to the faster), and prints the
 fluid particles, steps, wall time and the surge front's mean relative error
 against the two Martin and Moyce (1952) sets over T in [0.5, 3], raw and
 after the one time shift fitted to both (:mod:`sim.validation`). The front
@@ -21,7 +23,7 @@ for dx = 0.03 m; the script runs a copy with both taken from ``--dx``.
 
 Machines here differ by up to 5x, so only the ratio of the two wall times,
 measured in the same minutes, means anything. Writes
-``benchmarks/out/bench_pysph.txt`` and ``.json``. Takes about 15 minutes on
+``benchmarks/out/bench_pysph.txt`` and ``.json``. Takes about 17 minutes on
 2 cores at the default spacings (0.03 and 0.015 m), most of it PySPH's.
 
 Usage: ``python benchmarks/bench_pysph.py [--pysph-python PATH] [--d 0.03,0.015]``
@@ -93,15 +95,15 @@ def measures(T: np.ndarray, Z: np.ndarray) -> dict:
             "shifted": [100 * front_error(T, Z, r, s) for r in JOINT]}
 
 
-def run_ours(d: float, work: Path) -> dict:
-    """This project's dam break at spacing ``d`` (the case's defaults otherwise)."""
+def run_ours(d: float, work: Path, tag: str = "") -> dict:
+    """This project's dam break at spacing ``d`` (the case's defaults otherwise), in ``work/ours_D[tag]``."""
     from sim.simulation import resolve_case_config, run
     from sim.cases import get_case
 
     cfg = resolve_case_config(get_case("dam_break"), None,
                               [f"a={A}", f"d={d!r}", f"t_end={T_END}", "output_dt=0.01"])
     t0 = time.perf_counter()
-    s = run("dam_break", cfg, out=work / f"ours_{d:g}", progress=False, vtu=False)
+    s = run("dam_break", cfg, out=work / f"ours_{d:g}{tag}", progress=False, vtu=False)
     wall = time.perf_counter() - t0
     T = np.array([r["T"] for r in s.log])
     Z = np.array([r["Z_cluster"] for r in s.log])
@@ -166,12 +168,16 @@ def main(argv=None) -> int:
         example = work / "db2d.py"
         subprocess.run([py, "-c", PATCH, str(example)], check=True)
         for d in spacings:
-            pair = [run_ours(d, work), run_pysph(py, d, work, example)]
-            for r in pair:
+            # this project before and after PySPH: the machine's speed drifts over minutes, and the
+            # ratio to the slower of the two runs is the one to trust
+            trio = [run_ours(d, work), run_pysph(py, d, work, example), run_ours(d, work, "_after")]
+            for r in trio:
                 print(line(r), flush=True)
-            print(f"  d = {d:g}: PySPH's wall time / this project's = {pair[1]['wall_s'] / pair[0]['wall_s']:.2f}",
+            ours = [trio[0]["wall_s"], trio[2]["wall_s"]]
+            print(f"  d = {d:g}: PySPH's wall time / this project's = {trio[1]['wall_s'] / max(ours):.2f} "
+                  f"(the slower run of this project; {trio[1]['wall_s'] / min(ours):.2f} with the faster)",
                   flush=True)
-            rows += pair
+            rows += trio
     OUT.mkdir(parents=True, exist_ok=True)
     load = os.getloadavg()[0]
     text = [f"dam break, 1 m column, {T_END:g} s simulated, {os.cpu_count()} cores, load {load:.1f} at the end"]

@@ -53,6 +53,21 @@ def test_parallel_neighbour_build_equals_the_serial_one_pair_for_pair():
     d2 = ((pos[:50, None, :] - pos[None, :, :]) ** 2).sum(-1)
     for i in np.flatnonzero(active[:50]):
         assert set(idx[start[i]:start[i + 1]]) == set(np.nonzero(d2[i] <= r * r)[0]) - {i}
+    # crowded cells (the rooms of every candidate would be too large): counted, then filled in place
+    far = np.vstack([pos, [[400.0, 0.3]]])     # a stray particle far away enlarges the cells
+    far_active = np.append(active, True)
+    f_start, f_idx = build_neighbours(far, r, far_active)
+    h, x0, y0, nx, ny = nbm._grid(far, r)
+    assert h > 3 * r                                        # the cells did grow
+    cell, cell_start, order = nbm._bin(far, h, x0, y0, nx, ny)
+    cap = np.empty(len(far), np.int64)
+    nbm._rooms(cell, cell_start, ny, nx, far_active, cap)
+    assert cap.sum() > nbm.ROOMS_MAX_PER_ROW * len(far)     # so the list was counted, then filled in place
+    s_start, s_idx = nbm._count_fill_serial(far, far[order], order, cell, cell_start, ny, nx, r * r,
+                                            np.flatnonzero(far_active))
+    assert np.array_equal(f_start, s_start) and np.array_equal(f_idx, s_idx)
+    rows = np.diff(f_start)
+    assert np.array_equal(rows[:-1], np.diff(start)) and rows[-1] == 0     # the same pairs, other order
 
 
 @pytest.mark.parametrize("re", [2.1, 4.0])
