@@ -186,53 +186,59 @@ def _set_force(i, gx, gy, g, cnt, r_st, l0, c0, f_flat, coef, model, out, kappa)
     out[i, 1] = coef * kap * gy / g
 
 
+@njit(**JIT)
+def _count_list(i, pos, cstart, cidx, r_st, l0):
+    """The weighted count of the counting circle of ``i`` over its row of the list ``(cstart, cidx)``."""
+    xi = pos[i, 0]
+    yi = pos[i, 1]
+    cnt = 0.0
+    for k in range(cstart[i], cstart[i + 1]):
+        j = cidx[k]
+        dx = pos[j, 0] - xi
+        dy = pos[j, 1] - yi
+        cnt += area_weight(np.sqrt(dx * dx + dy * dy), r_st, l0)
+    return cnt
+
+
+@njit(**JIT)
+def _count_cells(i, pos, spos, order, cell, cell_start, ny, nx, r2, r_st, l0):
+    """:func:`_count_list` over the pairs within ``sqrt(r2)`` found in the cells of a grid
+    (:func:`sim.kernels.neighbours.cell_grid`), in the order
+    :func:`sim.kernels.neighbours.build_neighbours` would list them: the same sum without the list."""
+    xi = pos[i, 0]
+    yi = pos[i, 1]
+    c = cell[i]
+    cx = c // ny
+    cy = c - cx * ny
+    cnt = 0.0
+    for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
+        for ay in range(max(cy - 1, 0), min(cy + 2, ny)):
+            b = ax * ny + ay
+            for q in range(cell_start[b], cell_start[b + 1]):
+                dx = spos[q, 0] - xi
+                dy = spos[q, 1] - yi
+                if dx * dx + dy * dy <= r2 and order[q] != i:
+                    cnt += area_weight(np.sqrt(dx * dx + dy * dy), r_st, l0)
+    return cnt
+
+
 @njit(**JIT_PARALLEL)
-def _surface_tension_kernel(pos, rows, start, idx, re, cstart, cidx, r_st, l0, c0, f_flat, coef, model, out, kappa):
-    """The force on the listed surface rows (``out`` and ``kappa`` zero elsewhere), the counting
-    circle's pairs from the list ``(cstart, cidx)``. The rows are shared among the threads."""
+def _surface_tension_kernel(pos, rows, start, idx, re, cstart, cidx, spos, order, cell, cell_start, ny, nx, r2,
+                            r_st, l0, c0, f_flat, coef, model, out, kappa):
+    """The force on the listed surface rows (``out`` and ``kappa`` zero elsewhere), the rows shared
+    among the threads. The counting circle's pairs come from the list ``(cstart, cidx)`` when it is
+    given (not empty), else from the cells of the grid ``spos .. r2`` (:func:`_count_cells`)."""
+    from_list = cstart.shape[0] > 0
     for m in prange(rows.shape[0]):
         i = rows[m]
         gx, gy = _normal(i, pos, start, idx, re)
         g = np.sqrt(gx * gx + gy * gy)
         if g == 0.0:
             continue
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        cnt = 0.0
-        for k in range(cstart[i], cstart[i + 1]):
-            j = cidx[k]
-            dx = pos[j, 0] - xi
-            dy = pos[j, 1] - yi
-            cnt += area_weight(np.sqrt(dx * dx + dy * dy), r_st, l0)
-        _set_force(i, gx, gy, g, cnt, r_st, l0, c0, f_flat, coef, model, out, kappa)
-
-
-@njit(**JIT_PARALLEL)
-def _surface_tension_cells(pos, rows, start, idx, re, spos, order, cell, cell_start, ny, nx, r2, r_st, l0, c0,
-                           f_flat, coef, model, out, kappa):
-    """:func:`_surface_tension_kernel` with the counting circle's pairs found in the cells of a grid
-    (:func:`sim.kernels.neighbours.build_neighbours`'s binning, radius ``sqrt(r2)``), in the order
-    that function would list them: the same sums without writing the list."""
-    for m in prange(rows.shape[0]):
-        i = rows[m]
-        gx, gy = _normal(i, pos, start, idx, re)
-        g = np.sqrt(gx * gx + gy * gy)
-        if g == 0.0:
-            continue
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        c = cell[i]
-        cx = c // ny
-        cy = c - cx * ny
-        cnt = 0.0
-        for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
-            for ay in range(max(cy - 1, 0), min(cy + 2, ny)):
-                b = ax * ny + ay
-                for q in range(cell_start[b], cell_start[b + 1]):
-                    dx = spos[q, 0] - xi
-                    dy = spos[q, 1] - yi
-                    if dx * dx + dy * dy <= r2 and order[q] != i:
-                        cnt += area_weight(np.sqrt(dx * dx + dy * dy), r_st, l0)
+        if from_list:
+            cnt = _count_list(i, pos, cstart, cidx, r_st, l0)
+        else:
+            cnt = _count_cells(i, pos, spos, order, cell, cell_start, ny, nx, r2, r_st, l0)
         _set_force(i, gx, gy, g, cnt, r_st, l0, c0, f_flat, coef, model, out, kappa)
 
 
@@ -298,8 +304,9 @@ def surface_tension_accel(pos, kind, label, n, start, idx, re, n0, d, sigma, rho
         consts = (float(r_st), float(d), float(c0), float(f_flat), float(sigma) / (float(rho) * d),
                   CURVATURE[curvature], out, kappa)
         if list_radius is not None and list_radius >= r_st + 0.5 * d:
-            _surface_tension_kernel(pos, rows, start, idx, float(re), start, idx, *consts)
-        else:   # the pairs within r_st + d/2 of the surface rows, from the cells of a list built for them
-            grid = cell_grid(pos, float(r_st) + 0.5 * d)
-            _surface_tension_cells(pos, rows, start, idx, float(re), *grid, *consts)
+            none = np.zeros(0, np.int64)
+            lists, grid = (start, idx), (np.zeros((0, 2)), none, none, none, 0, 0, 0.0)
+        else:   # the pairs within r_st + d/2 of the surface rows, from the cells of a grid
+            lists, grid = (np.zeros(0, np.int64), np.zeros(0, np.int64)), cell_grid(pos, float(r_st) + 0.5 * d)
+        _surface_tension_kernel(pos, rows, start, idx, float(re), *lists, *grid, *consts)
     return (out, kappa) if return_kappa else out
