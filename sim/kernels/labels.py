@@ -3,7 +3,8 @@
 Each does what the numpy form in :mod:`sim.classify` describes, with the same
 comparisons and the same arithmetic, so its results are the same to the bit;
 one serial pass over the particles instead of a dozen array operations
-(0.02 against 0.24 ms for the labels of a 15.6k-particle paper-preset state).
+(for a 15.6k-particle paper-preset state: the labels in 0.027 against 0.106 ms,
+the bookkeeping in 0.038 against 0.54 ms).
 """
 
 from __future__ import annotations
