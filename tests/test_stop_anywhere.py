@@ -20,7 +20,9 @@ import numpy as np
 
 from sim import io
 
-ARGS = ["--set", "d=0.02", "--set", "t_end=0.3", "--set", "output_dt=0.01", "--quiet"]
+#: long enough that five kills land before the run ends (about 2 s of stepping at 1.6k steps a second;
+#: at t_end = 0.3 s a faster step let the run finish after two kills)
+ARGS = ["--set", "d=0.02", "--set", "t_end=0.5", "--set", "output_dt=0.01", "--quiet"]
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
 
@@ -55,7 +57,7 @@ def test_a_run_killed_five_times_at_random_resumes_to_the_same_bytes(tmp_path):
         n0 = len(io.list_frames(out))
         while time.time() < deadline and len(io.list_frames(out)) <= n0 and p.poll() is None:
             time.sleep(0.005)
-        time.sleep(float(rng.uniform(0.0, 0.4)))
+        time.sleep(float(rng.uniform(0.0, 0.25)))
         if p.poll() is not None:
             break                          # it finished before the kill
         p.send_signal(signal.SIGKILL)
@@ -67,7 +69,8 @@ def test_a_run_killed_five_times_at_random_resumes_to_the_same_bytes(tmp_path):
     r = subprocess.run([sys.executable, "-m", "sim", "run", "hydrostatic", "--out", str(out), "--resume",
                         *ARGS], env=ENV, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert kills >= 3
+    print(f"{kills} kills before the run ended")
+    assert kills >= 3, f"only {kills} kills landed before the run ended"
     a, b = _files(straight), _files(out)
     assert sorted(a) == sorted(b)                     # no temporaries or strays left
     for name in a:
