@@ -28,8 +28,8 @@ from numba import njit, prange
 from .conf import JIT, JIT_PARALLEL
 
 
-#: below this many active rows a list is built on one thread (the surface-tension list of the
-#: surface rows, a few hundred: the parallel passes cost more to start than they save)
+#: below this many active rows a list is built on one thread (a few hundred rows: the parallel
+#: passes cost more to start than they save)
 SERIAL_MAX_ROWS = 2000
 #: above this many candidates a row on average, a list is counted first and filled in place instead of
 #: filled into rooms of every candidate (a paper-preset frame: 47 a row at 2.35 d)
@@ -136,22 +136,6 @@ def _fill(pos, spos, order, cell, cell_start, ny, nx, r2, active, room_start, ro
         if active[i]:
             a = room_start[i]
             cnt[i] = _fill_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, room, a) - a
-
-
-@njit(**JIT_PARALLEL)
-def _count_rows(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt):
-    """The neighbours of each active row (:func:`_scan_row`), 0 for the others."""
-    none = np.zeros(0, np.int64)
-    for i in prange(pos.shape[0]):
-        cnt[i] = _scan_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, none, 0) if active[i] else 0
-
-
-@njit(**JIT_PARALLEL)
-def _fill_rows(pos, spos, order, cell, cell_start, ny, nx, r2, active, start, idx):
-    """The active rows written straight into the list (:func:`_scan_row`: only the neighbours written)."""
-    for i in prange(pos.shape[0]):
-        if active[i]:
-            _scan_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, start[i])
 
 
 @njit(**JIT)
@@ -278,14 +262,9 @@ def build_neighbours(pos: np.ndarray, r_cut: float, active: np.ndarray | None = 
     room_start = np.zeros(N + 1, np.int64)
     np.cumsum(cnt, out=room_start[1:])
     if room_start[-1] > ROOMS_MAX_PER_ROW * N:
-        # a few crowded cells (cells enlarged for a stray particle far away): the rooms would
-        # take far more memory than the list, so count first and fill each row in place
-        _count_rows(pos, spos, order, cell, cell_start, ny, nx, r2, active, cnt)
-        start = np.zeros(N + 1, np.int64)
-        np.cumsum(cnt, out=start[1:])
-        idx = np.empty(start[-1], np.int64)
-        _fill_rows(pos, spos, order, cell, cell_start, ny, nx, r2, active, start, idx)
-        return start, idx
+        # crowded cells (enlarged for a stray particle far away): the rooms would take far more
+        # memory than the list, so the rows are counted first and filled in place
+        return _count_fill_serial(pos, spos, order, cell, cell_start, ny, nx, r2, np.flatnonzero(active))
     room = np.empty(room_start[-1], np.int64)
     _fill(pos, spos, order, cell, cell_start, ny, nx, r2, active, room_start, room, cnt)
     start = np.zeros(N + 1, np.int64)
