@@ -88,6 +88,9 @@ AIR_BAND = 0.5
 #: smallest skin of the neighbour lists (d); the lists of one step serve the next ones
 #: until a particle has moved half of it
 NEIGHBOUR_SKIN = 0.25
+#: new lists get this much more skin than the step asks for, so that a step asking a hair more than the
+#: last one (a jet slowing under gravity takes longer steps) keeps them
+SKIN_HEADROOM = 1.5
 #: fraction of the explicit-viscosity stability limit ``lambda / (2 D nu)`` used by stable_dt
 VISCOUS_SAFETY = 0.5
 #: the depth bound of stable_dt, ``dt sqrt(g (H + DEPTH_OFFSET d)) / d <= cfg.depth_courant`` (default
@@ -388,11 +391,12 @@ class MPSScheme:
                        skin: float | None = None) -> NeighbourLists:
         """``lists`` while they hold at ``pos`` (and have at least ``skin``), else new lists built at ``pos``.
 
-        The new lists get ``skin`` (default: that of ``lists``); a rebuild is counted in ``info["rebuilds"]``.
+        The new lists get ``SKIN_HEADROOM`` times ``skin`` (default: the skin of ``lists``), so that
+        the next steps, which ask about as much, keep them; a rebuild is counted in ``info["rebuilds"]``.
         """
         if lists is not None and (skin is None or lists.skin >= skin) and lists.hold_at(pos):
             return lists
-        skin = lists.skin if skin is None else skin
+        skin = lists.skin if skin is None else SKIN_HEADROOM * skin
         wide = build_neighbours(pos, self._re_max + skin, state.kind != DUMMY)
         re_n = self.cfg.re_n * self.cfg.d
         near = wide if re_n >= self._re_max else restrict_neighbours(pos, wide[0], wide[1], re_n + skin)

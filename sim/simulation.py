@@ -3,7 +3,10 @@
 The loop owns scheduling: it shortens the step so that it lands exactly on
 every output time ``k * output_dt``, writes a frame there (``sim.io``), then a
 checkpoint, so that a run killed at any moment resumes (``--resume``) from its
-last checkpoint and reproduces the uninterrupted run step for step.
+last checkpoint and reproduces the uninterrupted run step for step. The two
+files are written from a copy of the state on an output thread of the
+lowest priority while the steps go on (:class:`_OutputThread`), one output
+at a time and in order; the run returns, or stops, once they are whole.
 
 Each step: ``dt = step_toward(scheme.stable_dt(state), t_next_output - t)``
 (the stable step, the rest when it fits, half the rest when two steps do, so
@@ -17,6 +20,7 @@ particles outside the case's ``domain`` are removed and counted.
 from __future__ import annotations
 
 import json
+import os
 import signal
 import sys
 import threading
@@ -236,11 +240,19 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
         return row
 
     steps_since = 0
+    frames = writer.index      # frames written or handed to the output thread
+    output = _OutputThread()
+
+    def write_output(dt_last: float) -> None:
+        """The frame and the checkpoint of the state, written on the output thread from a copy."""
+        nonlocal frames
+        frames += 1
+        output.submit(_write_frame_and_checkpoint, writer, _snapshot_copy(state), log_row(dt_last),
+                      out / CHECKPOINT, frames, case, chash)
+
     if not resume:
-        writer.write(state, log_row(0.0))
-        io.write_checkpoint(out / CHECKPOINT, state, next_frame=writer.index, case=case,
-                            config_hash=chash)
-    t_next = writer.index * out_dt if resume else out_dt
+        write_output(0.0)
+    t_next = frames * out_dt if resume else out_dt
 
     bar = None
     if progress:
@@ -289,19 +301,20 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
                 stats[k] += float(info.get(k, 0.0))
             if abs(state.t - t_target) <= 1e-9 * max(1.0, t_target):
                 state.t = t_target  # land exactly on the output time
-                writer.write(state, log_row(dt))
-                io.write_checkpoint(out / CHECKPOINT, state, next_frame=writer.index, case=case,
-                                    config_hash=chash)
-                t_checkpoint = state.t
+                write_output(dt)
+                t_checkpoint = state.t     # on disk before the run ends or stops (output.close)
                 scheme.forget_neighbours()   # a resumed run starts from here with no lists either
                 steps_since = 0
-                t_next = writer.index * out_dt
+                t_next = frames * out_dt
             if bar is not None:
                 bar.update(_us(min(state.t, t_end)) - bar.n)   # redrawn at most every mininterval
     finally:
-        stop.uninstall()
-        if bar is not None:
-            bar.close()
+        try:
+            output.close()          # the last frame and checkpoint are whole before the run returns or stops
+        finally:
+            stop.uninstall()
+            if bar is not None:
+                bar.close()
     wall = time.perf_counter() - wall0
     summary = RunSummary(out=out, frames=writer.index, steps=state.step, t=state.t, wall_s=wall,
                          n_particles=state.N, removed=state.removed, log=io.read_log(out))
@@ -309,6 +322,75 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
     if finalize is not None and state.t >= t_end - 1e-12 * max(1.0, t_end):
         summary.notes = finalize(out, cfg, summary) or ""
     return summary
+
+
+def _snapshot_copy(state: ParticleState) -> ParticleState:
+    """A copy of ``state`` that the next steps cannot change (``extra`` too, which snapshots do not store)."""
+    import copy
+
+    snap = state.copy()
+    snap.extra = copy.deepcopy(state.extra)
+    return snap
+
+
+def _write_frame_and_checkpoint(writer: io.RunWriter, state: ParticleState, row: dict, checkpoint: Path,
+                                next_frame: int, case: str, chash: str) -> None:
+    """The next frame of ``writer`` and then the checkpoint that continues after it (in that order: a
+    run killed between the two resumes from the checkpoint before and writes the frame again)."""
+    writer.write(state, row)
+    io.write_checkpoint(checkpoint, state, next_frame=next_frame, case=case, config_hash=chash)
+
+
+def _lowest_priority() -> None:
+    """Give the calling thread the lowest scheduling priority (Linux: a thread's nice value is its own).
+
+    The output thread then takes a core only where the kernels leave it idle
+    (the serial CG, the Python between the kernels): at the same priority
+    it took half a core from a worker of the parallel kernels, which then
+    waited for it.
+    """
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+    except (AttributeError, OSError):      # not Linux, or not allowed: the same priority as the loop
+        pass
+
+
+class _OutputThread:
+    """One thread that writes the frames and checkpoints while the time loop goes on stepping.
+
+    Compressing a frame takes about 20 ms at 11k particles (zlib releases
+    the interpreter lock, and so do the numba kernels), about an eighth of
+    the steps between two outputs of the dam break: on a thread of its own
+    it runs beside the serial parts of the steps. One job at a time, in
+    order: ``submit`` first waits for the job before it, and raises what
+    that job raised (a full disk, say); ``close`` waits for the last one.
+    """
+
+    def __init__(self):
+        self._pool = None
+        self._job = None
+
+    def submit(self, fn, *args) -> None:
+        self.wait()
+        if self._pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-output",
+                                            initializer=_lowest_priority)
+        self._job = self._pool.submit(fn, *args)
+
+    def wait(self) -> None:
+        job, self._job = self._job, None
+        if job is not None:
+            job.result()
+
+    def close(self) -> None:
+        try:
+            self.wait()
+        finally:
+            if self._pool is not None:
+                self._pool.shutdown(wait=True)
+                self._pool = None
 
 
 class _StopRequest:

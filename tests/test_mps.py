@@ -249,8 +249,7 @@ def test_kept_neighbour_lists_give_the_steps_of_fresh_lists_also_after_removal(m
     rather than rebuilt. The pairs within each radius are the same either
     way; only the order of the sums may differ, so the states agree to
     rounding, while the kept lists are rebuilt at part of the steps (measured:
-    74 of 120; at Courant 0.2 a fast particle uses up the skin in about 1.5
-    steps here, in the paper-preset jet in about 3).
+    47 of 120; new lists get ``SKIN_HEADROOM`` times the skin the step asks for).
     """
     import sim.mps
 
@@ -282,3 +281,40 @@ def test_kept_neighbour_lists_give_the_steps_of_fresh_lists_also_after_removal(m
     assert np.abs(s1.vel - s2.vel).max() < 1e-7
     assert r2 >= 120 and r1 < 0.7 * r2
     assert len(renumbered) > 0       # kept lists were carried over a removal
+
+
+def test_a_jet_slowing_under_gravity_keeps_its_lists_for_several_steps():
+    """A block thrown upward at 4 m/s slows under gravity, so every step is a little longer than the last
+    and asks for a little more skin (three times its travel, ``MPSScheme._skin``). Lists built with
+    ``SKIN_HEADROOM`` times what the step asks serve the steps after it until a particle has used up half
+    the skin: measured 14 builds in 40 steps (a build every step without the headroom, 40)."""
+    import sim.mps
+
+    d = 0.01
+    s = assemble(lattice(0, 0.1, 0, 0.1, d), [], d)
+    s.vel[s.kind == FLUID, 1] = 4.0
+    scheme = MPSScheme(SolverConfig(d=d), s)
+    builds, dts = 0, []
+    for _ in range(40):
+        h = scheme.stable_dt(s)
+        info = scheme.step(s, h, stable=h)
+        builds += info["rebuilds"]
+        dts.append(info["dt"])
+    assert np.all(np.diff(dts) > 0)           # Courant-bound steps, each longer than the last
+    print(f"list builds: {builds} in 40 steps; headroom {sim.mps.SKIN_HEADROOM}")
+    assert builds <= 16
+
+
+def test_lists_are_kept_for_a_step_asking_a_little_more_skin():
+    """New lists get ``SKIN_HEADROOM`` times the skin asked for; a later ask up to that much keeps them."""
+    import sim.mps
+
+    d = 0.01
+    s = assemble(lattice(0, 0.1, 0, 0.1, d), [tank_walls(-0.05, 0.15, -0.05, 0.15, d)], d)
+    scheme = MPSScheme(SolverConfig(d=d), s)
+    info = {"rebuilds": 0}
+    lists = scheme._refresh_lists(None, s.pos, s, info, skin=0.3 * d)
+    assert lists.skin == pytest.approx(sim.mps.SKIN_HEADROOM * 0.3 * d)
+    assert scheme._refresh_lists(lists, s.pos, s, info, skin=0.3 * d * 1.01) is lists
+    assert scheme._refresh_lists(lists, s.pos, s, info, skin=0.3 * d * (sim.mps.SKIN_HEADROOM + 0.01)) is not lists
+    assert info["rebuilds"] == 2

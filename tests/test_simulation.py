@@ -134,3 +134,55 @@ def test_front_error_measure_is_zero_on_the_experiment_and_scales():
     T, Z = MARTIN_MOYCE[:, 0], MARTIN_MOYCE[:, 1]
     assert dbc.front_error(T, Z) < 1e-12
     assert dbc.front_error(T, 1.1 * Z) == pytest.approx(0.1, rel=1e-9)
+
+
+def test_frames_hold_the_state_of_their_output_time_though_written_beside_the_steps(tmp_path, monkeypatch):
+    """Frames and checkpoints are written on the output thread while the loop steps on; each frame must
+    still be the state at its own output time. The writer is slowed to 50 ms a file here, so that a frame
+    written from the live state (not a copy) would hold the positions of steps later."""
+    import time as _time
+
+    write = io.write_snapshot
+    monkeypatch.setattr(io, "write_snapshot", lambda *a, **k: (_time.sleep(0.05), write(*a, **k))[1])
+    seen = {}
+
+    def keep(state):
+        seen[round(state.t, 9)] = (state.pos.copy(), state.vel.copy(), state.p.copy())
+
+    cfg = _cfg("dam_break", "d=0.02", "a=0.2", "t_end=0.05", "output_dt=0.01")
+    s = run("dam_break", cfg, out=tmp_path, progress=False, vtu=False, callback=keep)
+    frames = io.list_frames(tmp_path)
+    assert s.frames == len(frames) == 6
+    for k, f in enumerate(frames[1:], start=1):
+        snap = io.read_snapshot(f)
+        assert snap["t"] == pytest.approx(0.01 * k)
+        pos, vel, p = seen[round(0.01 * k, 9)]
+        np.testing.assert_array_equal(snap["pos"], pos)
+        np.testing.assert_array_equal(snap["vel"], vel)
+        np.testing.assert_array_equal(snap["p"], p)
+    ck = io.read_snapshot(tmp_path / "checkpoint.npz")
+    np.testing.assert_array_equal(ck["pos"], seen[round(ck["t"], 9)][0])
+    assert ck["t"] == pytest.approx(0.05)
+
+
+def test_a_failed_frame_write_stops_the_run_with_its_error(tmp_path, monkeypatch):
+    """An error on the output thread (here a full disk at the third checkpoint) reaches the caller;
+    the frames written before it stay whole."""
+    calls = []
+    ckpt = io.write_checkpoint
+
+    def failing(*a, **k):
+        calls.append(1)
+        if len(calls) == 3:
+            raise OSError(28, "No space left on device")
+        return ckpt(*a, **k)
+
+    monkeypatch.setattr(io, "write_checkpoint", failing)
+    cfg = _cfg("dam_break", "d=0.02", "a=0.2", "t_end=0.05", "output_dt=0.01")
+    with pytest.raises(OSError, match="No space left"):
+        run("dam_break", cfg, out=tmp_path, progress=False, vtu=False)
+    frames = io.list_frames(tmp_path)
+    assert len(frames) >= 3
+    for f in frames:
+        io.read_snapshot(f)
+    assert not list(tmp_path.glob("*.tmp*"))

@@ -170,12 +170,20 @@ def _coarse(tmp, sets):
 
 def test_tu0_reproduces_the_laminar_reference(tmp_path):
     # the reference was written by the code before the turbulence model and before the
-    # depth bound of the time step; with that bound off, Tu = 0 is that code to the bit
+    # depth bound of the time step; with that bound off, Tu = 0 is that code to the bit up to
+    # the neighbour lists' skin headroom (sim.mps.SKIN_HEADROOM), which sums each row's pairs
+    # in another order: after these 301 steps positions, velocities and pressures then differ
+    # by 1.1e-12, 2.3e-11 and 9.3e-12 of their largest values (rounding grown over the run)
     s = _coarse(tmp_path / "a", ["Tu=0", "depth_courant=0"])
     ref = np.load(REF)
     assert s.step == int(ref["step"])
-    for k in ("id", "pos", "vel", "p", "label"):
+    for k in ("id", "label"):
         assert np.array_equal(getattr(s, k), ref[k]), k
+    for k in ("pos", "vel", "p"):
+        a, b = getattr(s, k), ref[k]
+        same = np.isnan(b)
+        assert np.array_equal(np.isnan(a), same), k
+        assert np.abs(a[~same] - b[~same]).max() <= 1e-9 * np.abs(b[~same]).max(), k
 
 
 def test_forcing_is_reproducible_per_seed(tmp_path):

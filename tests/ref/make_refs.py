@@ -11,7 +11,13 @@ combination, and writes their end states to ``tests/ref/regression_*.npz``.
 Regenerate only for a change whose effect on the results is understood and
 stated in its commit (the tier exists to catch the others): the references
 were written by the solver as it stood before the step was split into its
-parts, and every change since has reproduced them.
+parts, and every change since has reproduced them, but one: the neighbour
+lists' skin headroom (``sim.mps.SKIN_HEADROOM``) builds the lists at other
+steps and with larger cells, so the sums over a row run in another order;
+the four coarse runs stayed within the tier, two of the 41 combinations
+(the standard source, whose ``n0 - n*`` cancels) moved by 1.05e-12 and
+2.2e-12 of their largest pressure, and the combinations file was written
+again (its arrays otherwise within 8.5e-13, 82 of 287 to the bit).
 """
 
 from __future__ import annotations
