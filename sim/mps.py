@@ -532,8 +532,9 @@ class MPSScheme:
                  p_solved, urows, u_star, r_star, dt: float, info: dict) -> None:
         """Gradient, ``u^{n+1}``, ``r^{n+1}``, pair repulsion; writes them, ``p``, ``p_ppe``, ``t``, ``step``.
 
-        The wall pressure and the gradient loop over ``pairs`` (at ``r*``, :meth:`_pairs_at`), the
-        repulsion at ``r^{n+1}`` over ``lists.near``.
+        The wall pressure and the gradient loop over ``pairs`` (at ``r*``, :meth:`_pairs_at`), and
+        so does the repulsion at ``r^{n+1}`` where no particle has moved far from ``r*`` (else over
+        ``lists.near``).
         """
         cfg = self.cfg
         kind = state.kind
@@ -551,8 +552,13 @@ class MPSScheme:
         # fluid: u* - dt/rho grad p; walls and dummies: their prescribed motion
         vel1, pos1 = ops.pressure_update(u_star, r_star, grad, state.vel, state.pos, kind, -(dt / cfg.rho), dt)
         if cfg.repulsion_dist > 0:     # fluid rows only: the walls keep their motion
-            pos1, vel1, hits = ops.pair_repulsion(pos1, vel1, kind, lists.near[0], lists.near[1],
-                                                  cfg.repulsion_dist * cfg.d, cfg.repulsion, dt, fluid, True)
+            reach = cfg.repulsion_dist * cfg.d
+            # the pairs at r* hold every pair within reach at r^{n+1} while no particle has moved half
+            # their margin since r*: the same pairs in the same order as lists.near, with less skin to skip
+            moved = ops.max_displacement(pos1, r_star, np.ones(state.N, np.bool_))
+            rep = pairs if 2.0 * moved <= self._re_max - reach else lists.near
+            pos1, vel1, hits = ops.pair_repulsion(pos1, vel1, kind, rep[0], rep[1], reach, cfg.repulsion, dt,
+                                                  fluid, True)
             info["repulsions"] = int(hits)
         state.pos = pos1
         state.vel = vel1
