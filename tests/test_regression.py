@@ -21,7 +21,10 @@ step was split into parts, and every change of the step since has kept them.
 Tolerance: each float field within ``1e-12 max|ref|`` of the reference,
 integer fields (kinds, ids, labels) and the step count exactly. A step that
 keeps the order of every sum reproduces the references to the bit (every
-change since they were written has). The tolerance sits at the rounding
+change since they were written has, but the lists' skin headroom, which
+reorders the sums of a row: two combinations with the density-only source
+then moved by 1.05e-12 and 2.2e-12 and the combinations were written
+again, as ``make_refs.py`` says). The tolerance sits at the rounding
 level: reversing the order of every neighbour row (each sum reordered, no
 formula changed) kept the three coarse runs and 36 combinations within it,
 and moved the five others, those with the density-only source (whose

@@ -380,10 +380,37 @@ def _band_solve(L, bw, y):
 
 @njit(**JIT)
 def _matvec_dot(indptr, indices, data, x, out):
-    """``out = A x`` and ``x . out`` (CSR)."""
+    """``out = A x`` and ``x . out`` (CSR).
+
+    Two rows at a time: a row's sum is one chain of dependent additions, and
+    two such chains side by side keep the core's adders busy (the product
+    of the dam break's 112k non-zeros 1.16x as fast, per-round median).
+    Each row is summed in its own order and the dot in row order, as one
+    row at a time would: the same bits.
+    """
     M = indptr.shape[0] - 1
     s = 0.0
-    for m in range(M):      # the dot in the same loop, in the same order: one pass over the vectors
+    m = 0
+    while m + 1 < M:
+        k0 = indptr[m]
+        k1 = indptr[m + 1]
+        e1 = indptr[m + 2]
+        n = min(k1 - k0, e1 - k1)
+        a0 = 0.0
+        a1 = 0.0
+        for t in range(n):
+            a0 += data[k0 + t] * x[indices[k0 + t]]
+            a1 += data[k1 + t] * x[indices[k1 + t]]
+        for k in range(k0 + n, k1):
+            a0 += data[k] * x[indices[k]]
+        for k in range(k1 + n, e1):
+            a1 += data[k] * x[indices[k]]
+        out[m] = a0
+        out[m + 1] = a1
+        s += x[m] * a0      # the dot in the same loop, in row order: one pass over the vectors
+        s += x[m + 1] * a1
+        m += 2
+    if m < M:
         a = 0.0
         for k in range(indptr[m], indptr[m + 1]):
             a += data[k] * x[indices[k]]
