@@ -26,7 +26,12 @@ measured in the same minutes, means anything. Writes
 ``benchmarks/out/bench_pysph.txt`` and ``.json``. Takes about 17 minutes on
 2 cores at the default spacings (0.03 and 0.015 m), most of it PySPH's.
 
-Usage: ``python benchmarks/bench_pysph.py [--pysph-python PATH] [--d 0.03,0.015]``
+With ``--rounds N`` each spacing runs PySPH N times, each run followed by
+one of this project (the first preceded by one too), and the median of
+the N ratios is printed as well: single ratios here have spread from 4.7
+to 6.3 with the same code of both.
+
+Usage: ``python benchmarks/bench_pysph.py [--pysph-python PATH] [--d 0.03,0.015] [--rounds N]``
 """
 
 from __future__ import annotations
@@ -144,7 +149,12 @@ def main(argv=None) -> int:
     ap.add_argument("--pysph-python", default=os.environ.get("PYSPH_PYTHON"),
                     help="a Python that imports pysph (default: $PYSPH_PYTHON)")
     ap.add_argument("--d", default=",".join(f"{d:g}" for d in SPACINGS), help="particle spacings (m), comma-separated")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="PySPH runs per spacing, each followed by a run of this project (default 1)")
     args = ap.parse_args(argv)
+    if args.rounds < 1:
+        print(f"error: --rounds must be at least 1, not {args.rounds}.", file=sys.stderr)
+        return 2
     try:
         spacings = [float(v) for v in args.d.split(",")]
     except ValueError:
@@ -168,16 +178,24 @@ def main(argv=None) -> int:
         example = work / "db2d.py"
         subprocess.run([py, "-c", PATCH, str(example)], check=True)
         for d in spacings:
-            # this project before and after PySPH: the machine's speed drifts over minutes, and the
-            # ratio to the slower of the two runs is the one to trust
-            trio = [run_ours(d, work), run_pysph(py, d, work, example), run_ours(d, work, "_after")]
-            for r in trio:
-                print(line(r), flush=True)
-            ours = [trio[0]["wall_s"], trio[2]["wall_s"]]
-            print(f"  d = {d:g}: PySPH's wall time / this project's = {trio[1]['wall_s'] / max(ours):.2f} "
-                  f"(the slower run of this project; {trio[1]['wall_s'] / min(ours):.2f} with the faster)",
-                  flush=True)
-            rows += trio
+            # this project before and after each PySPH run: the machine's speed drifts over minutes,
+            # and the ratio to the slower of the two runs around it is the one to trust
+            seq = [run_ours(d, work)]
+            print(line(seq[0]), flush=True)
+            ratios = []
+            for k in range(args.rounds):
+                seq += [run_pysph(py, d, work, example), run_ours(d, work, f"_after{k}")]
+                for r in seq[-2:]:
+                    print(line(r), flush=True)
+                ours = [seq[-3]["wall_s"], seq[-1]["wall_s"]]
+                ratios.append(seq[-2]["wall_s"] / max(ours))
+                print(f"  d = {d:g}: PySPH's wall time / this project's = {ratios[-1]:.2f} "
+                      f"(the slower run of this project; {seq[-2]['wall_s'] / min(ours):.2f} with the faster)",
+                      flush=True)
+            if args.rounds > 1:
+                print(f"  d = {d:g}: over {args.rounds} PySPH runs, to the slower run around each: median "
+                      f"{np.median(ratios):.2f}, from {min(ratios):.2f} to {max(ratios):.2f}", flush=True)
+            rows += seq
     OUT.mkdir(parents=True, exist_ok=True)
     load = os.getloadavg()[0]
     text = [f"dam break, 1 m column, {T_END:g} s simulated, {os.cpu_count()} cores, load {load:.1f} at the end"]
