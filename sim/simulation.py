@@ -247,7 +247,7 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
         """The frame and the checkpoint of the state, written on the output thread from a copy."""
         nonlocal frames
         frames += 1
-        output.submit(_write_frame_and_checkpoint, writer, _snapshot_copy(state), log_row(dt_last),
+        output.submit(_write_frame_and_checkpoint, writer, state.copy(), log_row(dt_last),
                       out / CHECKPOINT, frames, case, chash)
 
     if not resume:
@@ -322,15 +322,6 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
     if finalize is not None and state.t >= t_end - 1e-12 * max(1.0, t_end):
         summary.notes = finalize(out, cfg, summary) or ""
     return summary
-
-
-def _snapshot_copy(state: ParticleState) -> ParticleState:
-    """A copy of ``state`` that the next steps cannot change (``extra`` too, which snapshots do not store)."""
-    import copy
-
-    snap = state.copy()
-    snap.extra = copy.deepcopy(state.extra)
-    return snap
 
 
 def _write_frame_and_checkpoint(writer: io.RunWriter, state: ParticleState, row: dict, checkpoint: Path,
