@@ -128,7 +128,11 @@ class NeighbourLists:
         surface tension and the turbulence model loop over it.
     near : the pairs of ``wide`` within ``re_n d + skin``, in the order of
         ``wide`` (``wide`` itself when ``re_n >= re_lap``): the density, the
-        source, the gradient, the collisions and the repulsion loop over it.
+        source and the gradient loop over it.
+    close : the pairs of ``near`` within ``max(collision_dist, repulsion_dist) d
+        + skin``, in its order (``near`` itself when that reaches ``re_n``):
+        the collisions and the repulsion loop over it while the lists hold
+        (on a lattice 4 pairs a particle of the 12 within 2.1 d).
     pos : (N, 2) the positions they were built at (m).
     skin : how much farther than the radii they reach (m).
     ids : (N,) the ids of the particles they were built for.
@@ -136,6 +140,7 @@ class NeighbourLists:
 
     wide: tuple
     near: tuple
+    close: tuple
     pos: np.ndarray
     skin: float
     ids: np.ndarray
@@ -159,7 +164,9 @@ class NeighbourLists:
             return None
         wide = subset_neighbours(self.wide[0], self.wide[1], keep)
         near = wide if self.shared else subset_neighbours(self.near[0], self.near[1], keep)
-        return NeighbourLists(wide=wide, near=near, pos=self.pos[keep], skin=self.skin, ids=ids.copy())
+        close = near if self.close is self.near else subset_neighbours(self.close[0], self.close[1], keep)
+        return NeighbourLists(wide=wide, near=near, close=close, pos=self.pos[keep], skin=self.skin,
+                              ids=ids.copy())
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -215,6 +222,8 @@ class MPSScheme:
         self._source = SOURCES[cfg.ppe_source]
         self._gradient = GRADIENTS[cfg.gradient]
         self._re_max = max(cfg.re_n, cfg.re_lap) * cfg.d
+        #: the reach of the collisions and the repulsion (0: neither)
+        self._re_close = max(cfg.collision_dist if cfg.collision else 0.0, cfg.repulsion_dist) * cfg.d
         self._lists: NeighbourLists | None = None
         self._lap_cache = None
         #: ``2 D / (lambda n0)`` of the Laplacian
@@ -400,8 +409,11 @@ class MPSScheme:
         wide = build_neighbours(pos, self._re_max + skin, state.kind != DUMMY)
         re_n = self.cfg.re_n * self.cfg.d
         near = wide if re_n >= self._re_max else restrict_neighbours(pos, wide[0], wide[1], re_n + skin)
+        close = near
+        if 0 < self._re_close < re_n:
+            close = restrict_neighbours(pos, near[0], near[1], self._re_close + skin)
         info["rebuilds"] += 1
-        return NeighbourLists(wide=wide, near=near, pos=pos.copy(), skin=skin, ids=state.id.copy())
+        return NeighbourLists(wide=wide, near=near, close=close, pos=pos.copy(), skin=skin, ids=state.id.copy())
 
     def _pairs_at(self, r_star: np.ndarray, lists: NeighbourLists, dt: float) -> tuple:
         """The pairs of ``lists.wide`` within ``max(re_n, re_lap) d`` at ``r*``, in its order (CSR).
@@ -439,8 +451,11 @@ class MPSScheme:
                 info["forced"] = self._turbulence(state, wide, u_star, r_star, dt)
         info["collisions"] = 0
         if cfg.collision:
-            r_star, u_star, hits = ops.collision(r_star, u_star, kind, near[0], near[1], cfg.collision_dist * cfg.d,
-                                                 cfg.restitution, dt, kind == FLUID)
+            # every pair within reach at r* is in lists.close while the lists hold there (the sub-list of near
+            # in its order: the same sums)
+            pairs = lists.close if lists.hold_at(r_star) else near
+            r_star, u_star, hits = ops.collision(r_star, u_star, kind, pairs[0], pairs[1],
+                                                 cfg.collision_dist * cfg.d, cfg.restitution, dt, kind == FLUID)
             info["collisions"] = int(hits)
         return u_star, r_star
 
@@ -553,10 +568,14 @@ class MPSScheme:
         vel1, pos1 = ops.pressure_update(u_star, r_star, grad, state.vel, state.pos, kind, -(dt / cfg.rho), dt)
         if cfg.repulsion_dist > 0:     # fluid rows only: the walls keep their motion
             reach = cfg.repulsion_dist * cfg.d
-            # the pairs at r* hold every pair within reach at r^{n+1} while no particle has moved half
-            # their margin since r*: the same pairs in the same order as lists.near, with less skin to skip
-            moved = ops.max_displacement(pos1, r_star, np.ones(state.N, np.bool_))
-            rep = pairs if 2.0 * moved <= self._re_max - reach else lists.near
+            # every pair within reach at r^{n+1} is in lists.close while the lists hold there, and in the
+            # pairs at r* while no particle has moved half their margin since r*: sub-lists of lists.near
+            # in its order, so the same sums over fewer pairs
+            if lists.hold_at(pos1):
+                rep = lists.close
+            else:
+                moved = ops.max_displacement(pos1, r_star, np.ones(state.N, np.bool_))
+                rep = pairs if 2.0 * moved <= self._re_max - reach else lists.near
             pos1, vel1, hits = ops.pair_repulsion(pos1, vel1, kind, rep[0], rep[1], reach, cfg.repulsion, dt,
                                                   fluid, True)
             info["repulsions"] = int(hits)

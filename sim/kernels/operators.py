@@ -426,40 +426,41 @@ def collision(pos, vel, kind, start, idx, dist, restitution, dt, rows):
     Engrg. 200 (2011) 1113-1125 (restitution 0.2).
     """
     N = pos.shape[0]
-    du = np.zeros((N, 2))
-    hits = np.zeros(N, np.int64)
+    newpos = np.empty_like(pos)
+    newvel = np.empty_like(vel)
+    hits = 0
     d2 = dist * dist
     for i in prange(N):
-        if not rows[i]:
-            continue
         xi = pos[i, 0]
         yi = pos[i, 1]
-        for k in range(start[i], start[i + 1]):
-            j = idx[k]
-            dx = pos[j, 0] - xi
-            dy = pos[j, 1] - yi
-            r2 = dx * dx + dy * dy
-            if r2 < d2 and r2 > 0.0:
-                r = np.sqrt(r2)
-                ex = dx / r
-                ey = dy / r
-                vn = (vel[j, 0] - vel[i, 0]) * ex + (vel[j, 1] - vel[i, 1]) * ey
-                if vn < 0.0:
-                    f = (1.0 + restitution) * vn
-                    if kind[j] == 0:
-                        f *= 0.5
-                    du[i, 0] += f * ex
-                    du[i, 1] += f * ey
-                    hits[i] += 1
-    newpos = pos.copy()
-    newvel = vel.copy()
-    for i in range(N):      # serial: a parallel region costs ~80 us to wake, more than this loop
+        ux = 0.0
+        uy = 0.0
+        c = 0
         if rows[i]:
-            newvel[i, 0] += du[i, 0]
-            newvel[i, 1] += du[i, 1]
-            newpos[i, 0] += dt * du[i, 0]
-            newpos[i, 1] += dt * du[i, 1]
-    return newpos, newvel, hits.sum()
+            for k in range(start[i], start[i + 1]):
+                j = idx[k]
+                dx = pos[j, 0] - xi
+                dy = pos[j, 1] - yi
+                r2 = dx * dx + dy * dy
+                if r2 < d2 and r2 > 0.0:
+                    r = np.sqrt(r2)
+                    ex = dx / r
+                    ey = dy / r
+                    vn = (vel[j, 0] - vel[i, 0]) * ex + (vel[j, 1] - vel[i, 1]) * ey
+                    if vn < 0.0:
+                        f = (1.0 + restitution) * vn
+                        if kind[j] == 0:
+                            f *= 0.5
+                        ux += f * ex
+                        uy += f * ey
+                        c += 1
+        hits += c      # a reduction of the prange loop (an update inside the pair loop is not seen as one)
+        # the other rows get du = 0: their own values, to the bit
+        newvel[i, 0] = vel[i, 0] + ux
+        newvel[i, 1] = vel[i, 1] + uy
+        newpos[i, 0] = xi + dt * ux
+        newpos[i, 1] = yi + dt * uy
+    return newpos, newvel, hits
 
 
 @njit(**JIT)
@@ -589,37 +590,37 @@ def pair_repulsion(pos, vel, kind, start, idx, dist, coef, dt, rows, kick):
     Returns (new positions, new velocities, number of pairs seen from the rows).
     """
     N = pos.shape[0]
-    du = np.zeros((N, 2))
-    hits = np.zeros(N, np.int64)
+    newpos = np.empty_like(pos)
+    newvel = np.empty_like(vel)
+    hits = 0
     d2 = dist * dist
     for i in prange(N):
-        if not rows[i]:
-            continue
         xi = pos[i, 0]
         yi = pos[i, 1]
-        for k in range(start[i], start[i + 1]):
-            j = idx[k]
-            dx = pos[j, 0] - xi
-            dy = pos[j, 1] - yi
-            r2 = dx * dx + dy * dy
-            if r2 < d2 and r2 > 0.0:
-                r = np.sqrt(r2)
-                f = coef * (dist - r) / dt
-                if kind[j] == 0:
-                    f *= 0.5
-                du[i, 0] -= f * dx / r
-                du[i, 1] -= f * dy / r
-                hits[i] += 1
-    newpos = pos.copy()
-    newvel = vel.copy()
-    for i in range(N):      # serial: a parallel region costs ~80 us to wake, more than this loop
+        ux = 0.0
+        uy = 0.0
+        c = 0
         if rows[i]:
-            if kick:
-                newvel[i, 0] += du[i, 0]
-                newvel[i, 1] += du[i, 1]
-            newpos[i, 0] += dt * du[i, 0]
-            newpos[i, 1] += dt * du[i, 1]
-    return newpos, newvel, hits.sum()
+            for k in range(start[i], start[i + 1]):
+                j = idx[k]
+                dx = pos[j, 0] - xi
+                dy = pos[j, 1] - yi
+                r2 = dx * dx + dy * dy
+                if r2 < d2 and r2 > 0.0:
+                    r = np.sqrt(r2)
+                    f = coef * (dist - r) / dt
+                    if kind[j] == 0:
+                        f *= 0.5
+                    ux -= f * dx / r
+                    uy -= f * dy / r
+                    c += 1
+        hits += c      # a reduction of the prange loop (an update inside the pair loop is not seen as one)
+        # the other rows get du = 0: their own values, to the bit
+        newvel[i, 0] = vel[i, 0] + ux if kick else vel[i, 0]
+        newvel[i, 1] = vel[i, 1] + uy if kick else vel[i, 1]
+        newpos[i, 0] = xi + dt * ux
+        newpos[i, 1] = yi + dt * uy
+    return newpos, newvel, hits
 
 
 # ---------------------------------------------------------------------------- gradient models

@@ -378,20 +378,18 @@ def _band_solve(L, bw, y):
         y[i] = a / L[i, 0]
 
 
-@njit(**JIT)
-def _matvec_dot(indptr, indices, data, x, out):
-    """``out = A x`` and ``x . out`` (CSR).
+@njit(**JIT_PARALLEL)
+def _matvec(indptr, indices, data, x, out):
+    """``out = A x`` (CSR), the rows shared among the threads.
 
     Two rows at a time: a row's sum is one chain of dependent additions, and
     two such chains side by side keep the core's adders busy (the product
-    of the dam break's 112k non-zeros 1.16x as fast, per-round median).
-    Each row is summed in its own order and the dot in row order, as one
-    row at a time would: the same bits.
+    of the dam break's 112k non-zeros 1.16x as fast on one thread). Each row
+    is summed in its own order, as one row at a time would: the same bits.
     """
     M = indptr.shape[0] - 1
-    s = 0.0
-    m = 0
-    while m + 1 < M:
+    for h in prange(M // 2):
+        m = 2 * h
         k0 = indptr[m]
         k1 = indptr[m + 1]
         e1 = indptr[m + 2]
@@ -407,15 +405,22 @@ def _matvec_dot(indptr, indices, data, x, out):
             a1 += data[k] * x[indices[k]]
         out[m] = a0
         out[m + 1] = a1
-        s += x[m] * a0      # the dot in the same loop, in row order: one pass over the vectors
-        s += x[m + 1] * a1
-        m += 2
-    if m < M:
+    if M % 2 == 1:
+        m = M - 1
         a = 0.0
         for k in range(indptr[m], indptr[m + 1]):
             a += data[k] * x[indices[k]]
         out[m] = a
-        s += x[m] * a
+
+
+@njit(**JIT)
+def _matvec_dot(indptr, indices, data, x, out):
+    """``out = A x`` (:func:`_matvec`) and ``x . out``, the dot in row order on one thread (the same
+    bits whatever the number of threads)."""
+    _matvec(indptr, indices, data, x, out)
+    s = 0.0
+    for m in range(x.shape[0]):
+        s += x[m] * out[m]
     return s
 
 
