@@ -515,7 +515,7 @@ class MPSScheme:
         wide = pairs
         p_known = state.p
         passes = 1
-        if system.mirror and not np.any(state.p[kind == FLUID]):
+        if system.mirror and not ops.any_nonzero_of_kind(state.p, kind, FLUID):
             passes = 1 + FRESH_START_WALL_PASSES
         for k_pass in range(passes):
             with _clock(info, "assemble"):

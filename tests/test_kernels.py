@@ -213,3 +213,14 @@ def test_median_of_kind_is_numpys_median_of_the_selection(values, seed):
     want = np.median(sel) if len(sel) else np.nan
     got = median_of_kind(a, kind, 0)
     assert got == want or (np.isnan(got) and np.isnan(want))
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.sampled_from([0.0, -0.0, 1e-300, -2.5, float("nan")]), max_size=40),
+       st.integers(0, 2**32 - 1))
+def test_any_nonzero_of_kind_is_numpys_any_of_the_selection(values, seed):
+    from sim.kernels.operators import any_nonzero_of_kind
+
+    a = np.array(values, dtype=np.float64)
+    kind = np.random.default_rng(seed).integers(0, 3, len(a)).astype(np.int8)
+    assert any_nonzero_of_kind(a, kind, 0) == bool(np.any(a[kind == 0]))

@@ -668,6 +668,15 @@ def max_speed(vel, kind, only):
 
 
 @njit(**JIT)
+def any_nonzero_of_kind(a, kind, only):
+    """``np.any(a[kind == only])`` (NaN counts as non-zero, as there) without the mask and the copy."""
+    for i in range(a.shape[0]):
+        if kind[i] == only and a[i] != 0.0:
+            return True
+    return False
+
+
+@njit(**JIT)
 def median_of_kind(a, kind, only):
     """``np.median(a[kind == only])`` (NaN for none), without numpy's mask, copy and partition calls."""
     n = 0
