@@ -346,7 +346,7 @@ class SolverConfig(Config):
     sps_cs: float = param(0.1, "", "Smagorinsky constant of the SPS eddy viscosity (acts when Tu > 0)",
                           min=0.0, max=0.5)
     seed: int = param(0, "", "seed of every random choice", min=0)
-    threads: int = param(0, "", "kernel threads of the solver (0: all; runs under 4000 particles use 1)", min=0)
+    threads: int = param(0, "", "kernel threads of the solver (0: all; runs under 1000 particles use 1)", min=0)
     max_particles: int = param(2_000_000, "", "refuse a case that makes more particles than this", min=1)
     max_frames: int = param(100_000, "", "refuse a run that writes more frames than this (t_end / output_dt)",
                             min=1)

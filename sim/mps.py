@@ -40,8 +40,8 @@ of ``n`` rather than tension (measured: allowing them changed nothing in
 the validation runs). The scheme keeps no per-particle arrays between
 steps: everything lives in the state, so the time loop may remove particles
 between steps. Kernels run on one thread below ``PARALLEL_MIN_PARTICLES``
-particles (thread start-up costs more than it saves there, and far more on a
-loaded machine), otherwise on ``cfg.threads`` (0: all).
+particles (thread start-up costs more than it saves there), otherwise on
+``cfg.threads`` (0: all).
 
 Known limits (measured, see the report of ``tests/test_mps.py`` and
 ``benchmarks/bench_mps.py``): a tank started from a lattice stays at rest,
@@ -77,8 +77,10 @@ __all__ = ["MPSScheme", "NeighbourLists", "SolverConfig"]
 
 DIM = 2
 #: below this many particles the kernels run on one thread (thread start-up costs more than it saves,
-#: and far more on a loaded machine)
-PARALLEL_MIN_PARTICLES = 4000
+#: and far more on a loaded machine). With the workers spinning between regions (sim.kernels.conf) two
+#: threads gave dam-break steps 1.09x, 1.16x, 1.13x and 1.18x at 932, 1,552, 2,178 and 3,406 particles
+#: (per-round medians of 20 interleaved rounds)
+PARALLEL_MIN_PARTICLES = 1000
 #: a CG solve that ends above this relative residual stops the run
 PPE_FAIL_RESIDUAL = 1e-2
 #: extra PPE passes on a fresh state (all pressures zero) so that the mirror wall pressures settle
