@@ -302,9 +302,9 @@ def strain_rate(u, pos, start, idx, re, wk, coef, rows):
     N = pos.shape[0]
     out = np.zeros(N)
     out2 = re * re * (1.0 + 1e-9)     # beyond re with a margin over the square root's rounding
-    for i in prange(N):
-        if not rows[i]:
-            continue
+    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (see row_split)
+    for t in prange(rl.shape[0]):
+        i = rl[t]
         gxx = gxy = gyx = gyy = 0.0
         xi = pos[i, 0]
         yi = pos[i, 1]
@@ -343,9 +343,9 @@ def eddy_laplacian(u, pos, start, idx, re, wk, coef, nut, rows):
     N = pos.shape[0]
     out = np.zeros((N, 2))
     out2 = re * re * (1.0 + 1e-9)     # beyond re with a margin over the square root's rounding
-    for i in prange(N):
-        if not rows[i]:
-            continue
+    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (see row_split)
+    for t in prange(rl.shape[0]):
+        i = rl[t]
         ax = 0.0
         ay = 0.0
         xi = pos[i, 0]
