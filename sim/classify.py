@@ -132,7 +132,7 @@ _NO_ROWS = np.zeros(0, np.bool_)
 
 
 def classify_density(pos, kind, start, idx, d, n0, params: ClassifyParams, rows, *, wk2: int = -1, vel=None,
-                     laplacian=None) -> DensityPass:
+                     laplacian=None, pair_weights=None) -> DensityPass:
     """The classifier's density pass over ``rows`` and the labels it gives: the one place that joins the two.
 
     Parameters
@@ -144,6 +144,8 @@ def classify_density(pos, kind, start, idx, d, n0, params: ClassifyParams, rows,
     vel : (N, 2) velocities whose divergence sums come from the same pass, or None.
     laplacian : ``(u, re_lap, wk_lap, coef, lap_rows)``: the Laplacian of ``u`` from the same pass
         (:func:`sim.kernels.operators.density_pass`), or None.
+    pair_weights : ``(dist, w, same)``: each pair's distance and weight (``wk2``, or the classifier's
+        weight when ``wk2 < 0``) known where both particles are set in ``same`` (``density_pass``), or None.
     """
     from .kernels.operators import density_pass
     from .kernels.weights import weight_code
@@ -151,8 +153,10 @@ def classify_density(pos, kind, start, idx, d, n0, params: ClassifyParams, rows,
     re = params.re_n * d
     wk = weight_code(params.weight)
     u, re_lap, wk_lap, coef, lap_rows = laplacian if laplacian is not None else (_NONE2, re, wk, 1.0, _NO_ROWS)
+    dist, wts, same = pair_weights if pair_weights is not None else (None, None, None)
     n, asym, nfluid, n2, div, lap = density_pass(pos, kind, start, idx, re, wk, wk2, d, rows,
-                                                 _NONE2 if vel is None else vel, u, re_lap, wk_lap, coef, lap_rows)
+                                                 _NONE2 if vel is None else vel, u, re_lap, wk_lap, coef, lap_rows,
+                                                 dist, wts, same)
     return DensityPass(labels_from_density(kind, n, asym, nfluid, n0, params), n, asym, nfluid, n2, div, lap)
 
 

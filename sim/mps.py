@@ -67,7 +67,8 @@ from .classify import ClassifyParams, classify_density, surface_test, update_iso
 from .config import SolverConfig
 from .errors import DivergenceError, UserError
 from .kernels import operators as ops
-from .kernels.neighbours import build_neighbours, ordered_subset, restrict_neighbours, subset_neighbours
+from .kernels.neighbours import (build_neighbours, ordered_subset, restrict_neighbours, restrict_with_weights,
+                                 subset_neighbours)
 from .kernels.operators import GRADIENTS
 from .kernels.ppe import SOURCES, assemble_ppe, solve_ppe
 from .kernels.weights import reference_values, weight_code
@@ -169,6 +170,22 @@ class NeighbourLists:
         close = near if self.close is self.near else subset_neighbours(self.close[0], self.close[1], keep)
         return NeighbourLists(wide=wide, near=near, close=close, pos=self.pos[keep], skin=self.skin,
                               ids=ids.copy())
+
+
+@dataclass(frozen=True, kw_only=True)
+class PairsAtStar:
+    """The pairs of the lists within the kernels' radii at ``r*`` (:meth:`MPSScheme._pairs_at`).
+
+    Attributes
+    ----------
+    start, idx : the CSR of the pairs, in the order of the lists' ``wide``.
+    dist : each pair's distance at ``r*`` (m).  w : its solver weight at ``re_n``.
+    """
+
+    start: np.ndarray
+    idx: np.ndarray
+    dist: np.ndarray
+    w: np.ndarray
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -417,8 +434,10 @@ class MPSScheme:
         info["rebuilds"] += 1
         return NeighbourLists(wide=wide, near=near, close=close, pos=pos.copy(), skin=skin, ids=state.id.copy())
 
-    def _pairs_at(self, r_star: np.ndarray, lists: NeighbourLists, dt: float) -> tuple:
-        """The pairs of ``lists.wide`` within ``max(re_n, re_lap) d`` at ``r*``, in its order (CSR).
+    def _pairs_at(self, r_star: np.ndarray, lists: NeighbourLists, dt: float) -> PairsAtStar:
+        """The pairs of ``lists.wide`` within ``max(re_n, re_lap) d`` at ``r*``, in its order, with their
+        distances and solver weights at ``re_n``, which the matrix and the gradient take instead of
+        computing their own (the same bits).
 
         The kernels at ``r*`` (density and source, matrix, wall pressure,
         gradient) loop over these instead of the lists with their skin, whose
@@ -429,7 +448,9 @@ class MPSScheme:
         farther, for the walls of the falling frame (:meth:`_pressure_system`).
         """
         reach = self._re_max * (1.0 + 1e-9) + self.cfg.g * dt * dt
-        return restrict_neighbours(r_star, lists.wide[0], lists.wide[1], reach)
+        start, idx, dist, w = restrict_with_weights(r_star, lists.wide[0], lists.wide[1], reach,
+                                                    self.cfg.re_n * self.cfg.d, self.wk)
+        return PairsAtStar(start=start, idx=idx, dist=dist, w=w)
 
     # ------------------------------------------------------------------ 2-3. explicit part and collisions
     def _explicit(self, state: ParticleState, lists: NeighbourLists, dt: float, info: dict):
@@ -462,7 +483,7 @@ class MPSScheme:
         return u_star, r_star
 
     # ------------------------------------------------------------------ 4. the pressure system
-    def _pressure_system(self, state: ParticleState, pairs: tuple, u_star, r_star, dt: float,
+    def _pressure_system(self, state: ParticleState, pairs: PairsAtStar, u_star, r_star, dt: float,
                          h: float) -> PressureSystem:
         """``n*``, the Dirichlet set and the source at ``r*`` (the matrix follows in :meth:`_solve`).
 
@@ -477,7 +498,7 @@ class MPSScheme:
         """
         cfg = self.cfg
         kind = state.kind
-        near = pairs
+        near = (pairs.start, pairs.idx)
         mirror = cfg.wall_pressure == "mirror"
         if mirror:
             # walls seen from the frame that falls with gravity over the step: the
@@ -489,9 +510,12 @@ class MPSScheme:
         # divergence sum of the mixed source, in one pass
         same_weight = self.wk == self.cls_wk
         with_div = cfg.ppe_source == "mixed"
+        # the pairs' distances and solver weights at r*, where r_src is r* (the fluid, or every particle
+        # without the falling frame)
+        same = kind == FLUID if mirror else np.ones(state.N, np.bool_)
         dens = classify_density(r_src, kind, near[0], near[1], cfg.d, self.n0, self.classify_params,
                                 kind != DUMMY, wk2=-1 if same_weight else self.wk,
-                                vel=u_src if with_div else None)
+                                vel=u_src if with_div else None, pair_weights=(pairs.dist, pairs.w, same))
         n_star = dens.n if same_weight else dens.n2
         unknown = (kind == FLUID) & (dens.label != SURFACE) & (dens.label != ISOLATED)
         if not mirror:      # walls are unknowns too, but those facing air
@@ -505,7 +529,7 @@ class MPSScheme:
                               mirror=mirror, g=(0.0, -cfg.g))
 
     # ------------------------------------------------------------------ 5. the solve
-    def _solve(self, state: ParticleState, pairs: tuple, system: PressureSystem, r_star, info: dict):
+    def _solve(self, state: ParticleState, pairs: PairsAtStar, system: PressureSystem, r_star, info: dict):
         """The matrix and the CG solve; returns ``p`` (clipped), the unknowns' solution and their rows.
 
         With mirror walls the wall pressures of the previous step enter the
@@ -514,16 +538,16 @@ class MPSScheme:
         """
         cfg = self.cfg
         kind = state.kind
-        wide = pairs
         p_known = state.p
         passes = 1
         if system.mirror and not ops.any_nonzero_of_kind(state.p, kind, FLUID):
             passes = 1 + FRESH_START_WALL_PASSES
         for k_pass in range(passes):
             with _clock(info, "assemble"):
-                A, urows, diag, ghost = assemble_ppe(r_star, kind, system.unknown, wide[0], wide[1],
+                A, urows, diag, ghost = assemble_ppe(r_star, kind, system.unknown, pairs.start, pairs.idx,
                                                      cfg.re_lap * cfg.d, self.wk, system.shift, mirror=system.mirror,
-                                                     rho=cfg.rho, g=system.g, p_old=p_known)
+                                                     rho=cfg.rho, g=system.g, p_old=p_known, dist=pairs.dist,
+                                                     wts=pairs.w if cfg.re_lap == cfg.re_n else None)
                 b = system.rhs[urows] + ghost
             with _clock(info, "solve"):
                 # warm start: the previous solve before clipping (a clipped start puts the
@@ -545,7 +569,7 @@ class MPSScheme:
         return p, res.x, urows
 
     # ------------------------------------------------------------------ 6. the correction
-    def _correct(self, state: ParticleState, lists: NeighbourLists, pairs: tuple, system: PressureSystem, p,
+    def _correct(self, state: ParticleState, lists: NeighbourLists, pairs: PairsAtStar, system: PressureSystem, p,
                  p_solved, urows, u_star, r_star, dt: float, info: dict) -> None:
         """Gradient, ``u^{n+1}``, ``r^{n+1}``, pair repulsion; writes them, ``p``, ``p_ppe``, ``t``, ``step``.
 
@@ -555,7 +579,7 @@ class MPSScheme:
         """
         cfg = self.cfg
         kind = state.kind
-        near = pairs
+        near = (pairs.start, pairs.idx)
         fluid = kind == FLUID
         re_n = cfg.re_n * cfg.d
         if system.mirror:
@@ -565,7 +589,7 @@ class MPSScheme:
                                   system.g[1], kind == WALL)
         grad = self._gradient(p=p, pos=r_star, kind=kind, start=near[0], idx=near[1], re=re_n, wk=self.wk,
                               n0=self.n0_k, rows=fluid, mirror=system.mirror, rho=cfg.rho, g=system.g,
-                              band=AIR_BAND * cfg.rho * cfg.g * cfg.d)
+                              band=AIR_BAND * cfg.rho * cfg.g * cfg.d, dist=pairs.dist, wts=pairs.w)
         # fluid: u* - dt/rho grad p; walls and dummies: their prescribed motion
         vel1, pos1 = ops.pressure_update(u_star, r_star, grad, state.vel, state.pos, kind, -(dt / cfg.rho), dt)
         if cfg.repulsion_dist > 0:     # fluid rows only: the walls keep their motion
@@ -577,7 +601,7 @@ class MPSScheme:
                 rep = lists.close
             else:
                 moved = ops.max_displacement(pos1, r_star, np.ones(state.N, np.bool_))
-                rep = pairs if 2.0 * moved <= self._re_max - reach else lists.near
+                rep = near if 2.0 * moved <= self._re_max - reach else lists.near
             pos1, vel1, hits = ops.pair_repulsion(pos1, vel1, kind, rep[0], rep[1], reach, cfg.repulsion, dt,
                                                   fluid, True)
             info["repulsions"] = int(hits)

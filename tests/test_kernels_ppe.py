@@ -311,3 +311,56 @@ def test_neighbour_lists_built_on_one_thread_equal_the_parallel_ones(monkeypatch
     for a, b in zip(par, ser):
         np.testing.assert_array_equal(a, b)
     assert len(par[1]) > 10 * len(pos)
+
+
+@pytest.mark.parametrize("wname", ["standard", "wendland"])
+def test_kernels_handed_the_pairs_distances_and_weights_give_the_same_bits(wname):
+    """restrict_with_weights's distances and weights, handed to the density pass, the matrix rows and
+    the corrected gradient, give what those kernels compute themselves, to the bit (a disordered block of
+    fluid on walls, the walls shifted as the scheme's falling frame shifts them in the density pass)."""
+    from sim.kernels.neighbours import restrict_with_weights
+
+    d, re = 0.01, 2.1 * 0.01
+    wk = weight_code(wname)
+    rng = np.random.default_rng(7)
+    fl = lattice(0.0, 0.2, 0.0, 0.12, d)
+    fl = fl + rng.normal(0.0, 0.08 * d, fl.shape)
+    wall = lattice(-0.03, 0.23, -0.03, 0.0, d)
+    pos = np.vstack([fl, wall])
+    kind = np.r_[np.full(len(fl), FLUID), np.full(len(wall), WALL)].astype(np.int8)
+    p = np.abs(rng.normal(500.0, 200.0, len(pos)))
+    vel = rng.normal(0.0, 0.1, (len(pos), 2))
+    wide = build_neighbours(pos, re + 0.4 * d)
+    start, idx, dist, w = restrict_with_weights(pos, wide[0], wide[1], re * (1 + 1e-9), re, wk)
+    ref = restrict_neighbours(pos, wide[0], wide[1], re * (1 + 1e-9))
+    np.testing.assert_array_equal(start, ref[0])
+    np.testing.assert_array_equal(idx, ref[1])
+    rows_i = np.repeat(np.arange(len(pos)), np.diff(start))
+    r = np.sqrt(((pos[idx] - pos[rows_i]) ** 2).sum(axis=1))
+    np.testing.assert_array_equal(dist, r)
+    fluid = kind == FLUID
+    band = 0.5 * 998.2 * 9.81 * d
+    a = ops.corrected_gradient(p, pos, kind, start, idx, re, wk, fluid, True, 998.2, 0.0, -9.81, band)
+    b = ops.corrected_gradient(p, pos, kind, start, idx, re, wk, fluid, True, 998.2, 0.0, -9.81, band, dist, w)
+    np.testing.assert_array_equal(a, b)
+    unknown = fluid & (pos[:, 1] < 0.08)
+    A1 = assemble_ppe(pos, kind, unknown, start, idx, re, wk, 0.01, mirror=True, rho=998.2, g=(0.0, -9.81), p_old=p)
+    A2 = assemble_ppe(pos, kind, unknown, start, idx, re, wk, 0.01, mirror=True, rho=998.2, g=(0.0, -9.81), p_old=p,
+                      dist=dist, wts=w)
+    for x, y in zip(A1[1:], A2[1:]):
+        np.testing.assert_array_equal(x, y)
+    assert (A1[0] != A2[0]).nnz == 0 and A1[0].nnz == A2[0].nnz
+    src = pos.copy()
+    src[~fluid, 1] += -9.81 * 1e-4 ** 2       # the falling frame: the walls move, the fluid stays at r*
+    E = np.zeros((0, 2))
+    none_rows = np.zeros(0, np.bool_)
+    other = 1 - wk
+    for wk2 in (-1, other):
+        # wk2 < 0: the handed weights are the pass's own weight; else they are wk2's
+        wts = w if wk2 < 0 else restrict_with_weights(pos, wide[0], wide[1], re * (1 + 1e-9), re, wk2)[3]
+        x = ops.density_pass(src, kind, start, idx, re, wk, wk2, d, kind != 2, vel, E, re, wk, 1.0, none_rows)
+        y = ops.density_pass(src, kind, start, idx, re, wk, wk2, d, kind != 2, vel, E, re, wk, 1.0, none_rows,
+                             dist, wts, fluid)
+        for u, v in zip(x, y):
+            np.testing.assert_array_equal(u, v)
+    assert np.count_nonzero(fluid[rows_i] & fluid[idx]) > 0.5 * len(idx)

@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit, prange
 
 from .conf import JIT, JIT_PARALLEL
+from .weights import weight
 
 
 #: below this many active rows a list is built on one thread (a few hundred rows: the parallel
@@ -320,6 +321,65 @@ def restrict_neighbours(pos: np.ndarray, start: np.ndarray, idx: np.ndarray, r_c
     sub_idx = np.empty(sub_start[-1], np.int64)
     _compact(start, room, sub_start, sub_idx)
     return sub_start, sub_idx
+
+
+@njit(**JIT_PARALLEL)
+def _sub_fill_r2(pos, start, idx, r2, room, room_r2, cnt):
+    """:func:`_sub_fill` that also keeps each pair's squared distance in ``room_r2``."""
+    N = start.shape[0] - 1
+    for i in prange(N):
+        k = start[i]
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        for s in range(start[i], start[i + 1]):
+            j = idx[s]
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            q = dx * dx + dy * dy
+            room[k] = j
+            room_r2[k] = q
+            if q <= r2:
+                k += 1
+        cnt[i] = k - start[i]
+
+
+@njit(**JIT_PARALLEL)
+def _compact_weights(room_start, room, room_r2, sub_start, sub_idx, dist, w, re, wk):
+    """:func:`_compact`, with the distance ``sqrt(r^2)`` and the weight ``weight(r, re, wk)`` of each pair."""
+    for i in prange(sub_start.shape[0] - 1):
+        a = room_start[i]
+        b = sub_start[i]
+        for k in range(sub_start[i + 1] - b):
+            sub_idx[b + k] = room[a + k]
+            r = np.sqrt(room_r2[a + k])
+            dist[b + k] = r
+            w[b + k] = weight(r, re, wk)
+
+
+def restrict_with_weights(pos: np.ndarray, start: np.ndarray, idx: np.ndarray, r_cut: float, re: float,
+                          wk: int):
+    """:func:`restrict_neighbours` with each kept pair's distance and weight (radius ``re``, code ``wk``).
+
+    Returns ``(sub_start, sub_idx, dist, w)``. The distance is
+    ``sqrt(dx * dx + dy * dy)`` with ``dx = x_j - x_i``, as every kernel of
+    :mod:`sim.kernels.operators` and :mod:`sim.kernels.ppe` computes it, so a
+    kernel handed them gets the same bits as one that computes its own (the
+    pressure gradient at the dam break's t = 0.8 s frame 1.67x as fast with
+    them: its square root and weight are a third of its work).
+    """
+    N = len(start) - 1
+    cnt = np.empty(N, np.int64)
+    room = np.empty(len(idx), np.int64)
+    room_r2 = np.empty(len(idx))
+    _sub_fill_r2(pos, start, idx, float(r_cut) ** 2, room, room_r2, cnt)
+    sub_start = np.zeros(N + 1, np.int64)
+    np.cumsum(cnt, out=sub_start[1:])
+    M = int(sub_start[-1])
+    sub_idx = np.empty(M, np.int64)
+    dist = np.empty(M)
+    w = np.empty(M)
+    _compact_weights(start, room, room_r2, sub_start, sub_idx, dist, w, float(re), int(wk))
+    return sub_start, sub_idx, dist, w
 
 
 @njit(**JIT)

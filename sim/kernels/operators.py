@@ -72,7 +72,8 @@ def dweight(r, re, kind):
 
 
 @njit(**JIT_PARALLEL)
-def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, wk_lap, coef, lap_rows):
+def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, wk_lap, coef, lap_rows,
+                 dist=None, wts=None, same=None):
     """The number-density sums of the scheme and what shares their neighbour loop.
 
     Over ``rows``: ``n, asym, nfluid`` of :func:`density_asymmetry` (weight
@@ -83,6 +84,13 @@ def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, w
     of ``u`` (radius ``re_lap``, weight ``wk_lap``, factor ``coef``; skipped
     when ``u`` is empty). Each result is bit for bit that of its own kernel
     (same pairs, same order, same arithmetic).
+
+    ``dist``, ``wts``, ``same`` (optional): each pair's distance and weight
+    ``w2`` (the weight ``wk2``, or ``wk`` when ``wk2 < 0``, at ``re``),
+    computed at other positions, which ``pos`` equals at the particles set
+    in ``same``: a pair of two such particles takes them instead of
+    computing its own (the same bits; the scheme's walls fall with gravity
+    in ``pos`` while its fluid stays at ``r*``).
 
     Returns ``n, asym, nfluid, n2, div, lap``.
     """
@@ -121,13 +129,26 @@ def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, w
             r2 = dx * dx + dy * dy
             if r2 > out2:
                 continue
-            r = np.sqrt(r2)
+            known = False
+            wg = 0.0
+            if dist is not None:
+                if same[i] and same[j]:
+                    known = True
+                    r = dist[k]
+                    wg = wts[k]
+                else:
+                    r = np.sqrt(r2)
+            else:
+                r = np.sqrt(r2)
             if row and r <= re:
-                w = weight(r, re, wk)
+                if known and wk2 < 0:
+                    w = wg
+                else:
+                    w = weight(r, re, wk)
                 s += w
                 w2 = w
                 if wk2 >= 0:
-                    w2 = weight(r, re, wk2)
+                    w2 = wg if known else weight(r, re, wk2)
                     s2 += w2
                 if with_div and r2 > 0.0:
                     sd += ((vel[j, 0] - vel[i, 0]) * dx + (vel[j, 1] - vel[i, 1]) * dy) / r2 * w2
@@ -482,7 +503,7 @@ def max_displacement(a, b, rows):
 
 
 @njit(**JIT_PARALLEL)
-def corrected_gradient(p, pos, kind, start, idx, re, wk, rows, mirror, rho, gx, gy, band):
+def corrected_gradient(p, pos, kind, start, idx, re, wk, rows, mirror, rho, gx, gy, band, dist=None, wts=None):
     """Gradient with the renormalisation (correction) matrix, exact for linear fields.
 
     ``<grad p>_i = M_i^-1 sum_j (p_j - p_i) r_ij / r^2 w_ij``,
@@ -508,6 +529,9 @@ def corrected_gradient(p, pos, kind, start, idx, re, wk, rows, mirror, rho, gx, 
         own pressure (left out when not positive) and dummies are left out.
     rho, gx, gy : density and gravity vector.
     band : Pa, ``rho g d / 2`` from the scheme (see ``mirror``).
+    dist, wts : optional, each pair's distance and weight ``weight(r, re,
+        wk)`` (:func:`sim.kernels.neighbours.restrict_with_weights`, the same
+        bits), which then are not computed again.
 
     Returns
     -------
@@ -539,7 +563,10 @@ def corrected_gradient(p, pos, kind, start, idx, re, wk, rows, mirror, rho, gx, 
             dx = pos[j, 0] - xi
             dy = pos[j, 1] - yi
             r2 = dx * dx + dy * dy
-            r = np.sqrt(r2)
+            if dist is None:
+                r = np.sqrt(r2)
+            else:
+                r = dist[k]
             if r > re or r2 == 0.0:
                 continue
             if kind[j] == 0:
@@ -555,7 +582,10 @@ def corrected_gradient(p, pos, kind, start, idx, re, wk, rows, mirror, rho, gx, 
                 pj = p[j]
             else:
                 continue
-            w = weight(r, re, wk)
+            if wts is None:
+                w = weight(r, re, wk)
+            else:
+                w = wts[k]
             f = (pj - p[i]) / r2 * w
             sx += f * dx
             sy += f * dy
@@ -633,7 +663,8 @@ def pair_repulsion(pos, vel, kind, start, idx, dist, coef, dt, rows, kick):
 # sources are in :data:`sim.kernels.ppe.SOURCES`). Each takes the same keywords and ignores
 # those it does not need: ``p`` (walls included), ``pos``, ``kind``, ``start``, ``idx`` (at least
 # the pairs within ``re``), ``re``, ``wk``, ``n0`` (the solver weight's reference density),
-# ``rows``, ``mirror``, ``rho``, ``g`` (gravity vector) and ``band`` (Pa, :func:`corrected_gradient`).
+# ``rows``, ``mirror``, ``rho``, ``g`` (gravity vector), ``band`` (Pa, :func:`corrected_gradient`) and
+# ``dist``, ``wts`` (each pair's distance and weight at ``re``, or None).
 
 
 def gradient_standard(*, p, pos, kind, start, idx, re, wk, n0, rows, **_):
@@ -648,9 +679,10 @@ def gradient_cmps(*, p, pos, kind, start, idx, re, wk, n0, rows, **_):
     return pressure_gradient(p, phat, pos, kind, start, idx, re, wk, 2 / n0, rows, True)
 
 
-def gradient_corrected(*, p, pos, kind, start, idx, re, wk, rows, mirror, rho, g, band, **_):
+def gradient_corrected(*, p, pos, kind, start, idx, re, wk, rows, mirror, rho, g, band, dist=None, wts=None,
+                       **_):
     """The renormalised gradient, exact for linear fields (:func:`corrected_gradient`)."""
-    return corrected_gradient(p, pos, kind, start, idx, re, wk, rows, mirror, rho, g[0], g[1], band)
+    return corrected_gradient(p, pos, kind, start, idx, re, wk, rows, mirror, rho, g[0], g[1], band, dist, wts)
 
 
 GRADIENTS = {"standard": gradient_standard, "corrected": gradient_corrected, "cmps": gradient_cmps}

@@ -100,7 +100,7 @@ SOURCES = {"standard": source_standard, "mixed": source_mixed, "higher_order": s
 
 @njit(**JIT_PARALLEL)
 def _row_fill(pos, kind, unk, urows, start, idx, re, wk, shift, mirror, rho, gx, gy, pold,
-              cap, indices, data, cnt, diag, ghost):
+              cap, indices, data, cnt, diag, ghost, dist=None, wts=None):
     """The rows of :func:`assemble_ppe`, each in its own room ``cap[m]:cap[m + 1]`` of ``indices`` and
     ``data`` (the diagonal and every pair of its list: never short); ``cnt[m]`` the entries it keeps.
 
@@ -109,6 +109,8 @@ def _row_fill(pos, kind, unk, urows, start, idx, re, wk, shift, mirror, rho, gx,
     mispredict on the many pairs of the list's skin (the weight is 0 beyond
     ``re``, so adding it to the diagonal changes nothing). The rooms spare
     a counting pass over the pairs; :func:`_compact_rows` packs them.
+    ``dist``, ``wts``: each pair's distance and weight at ``re`` when given
+    (:func:`sim.kernels.neighbours.restrict_with_weights`: the same bits).
     """
     M = urows.shape[0]
     for m in prange(M):
@@ -121,9 +123,15 @@ def _row_fill(pos, kind, unk, urows, start, idx, re, wk, shift, mirror, rho, gx,
             if kind[j] != 0 and mirror:
                 dx = pos[j, 0] - pos[i, 0]
                 dy = pos[j, 1] - pos[i, 1]
-                r = np.sqrt(dx * dx + dy * dy)
+                if dist is None:
+                    r = np.sqrt(dx * dx + dy * dy)
+                else:
+                    r = dist[k]
                 if r <= re:
-                    w = weight(r, re, wk)
+                    if wts is None:
+                        w = weight(r, re, wk)
+                    else:
+                        w = wts[k]
                     dpg = rho * (gx * dx + gy * dy)
                     if pold[i] + dpg >= 0.0:
                         gsum += w * dpg      # ghost p_i + rho g.r_ij: the p_i parts cancel
@@ -132,10 +140,16 @@ def _row_fill(pos, kind, unk, urows, start, idx, re, wk, shift, mirror, rho, gx,
                 continue
             if kind[j] == 2:
                 continue
-            dx = pos[j, 0] - pos[i, 0]
-            dy = pos[j, 1] - pos[i, 1]
-            r = np.sqrt(dx * dx + dy * dy)
-            w = weight(r, re, wk)       # 0 beyond re
+            if dist is None:
+                dx = pos[j, 0] - pos[i, 0]
+                dy = pos[j, 1] - pos[i, 1]
+                r = np.sqrt(dx * dx + dy * dy)
+            else:
+                r = dist[k]
+            if wts is None:
+                w = weight(r, re, wk)       # 0 beyond re
+            else:
+                w = wts[k]
             s += w
             indices[p] = unk[j]
             data[p] = -w
@@ -168,7 +182,7 @@ def _scale_sym(indptr, indices, data, dinv_sqrt):
 
 
 def assemble_ppe(pos, kind, unknown, start, idx, re, wk, shift, *, mirror=False, rho=0.0, g=(0.0, 0.0),
-                 p_old=None):
+                 p_old=None, dist=None, wts=None):
     """The SPD matrix ``A`` of the PPE over the unknown particles.
 
     Parameters
@@ -189,6 +203,8 @@ def assemble_ppe(pos, kind, unknown, start, idx, re, wk, shift, *, mirror=False,
         and dummies are left out (Koshizuka and Oka 1996).
     rho, g : density and gravity vector (m/s^2), used with ``mirror``.
     p_old : (N,) the previous pressure, used with ``mirror`` (above).
+    dist, wts : optional, each pair's distance and weight at ``re`` (the same
+        bits as computing them: :func:`sim.kernels.neighbours.restrict_with_weights`).
 
     Returns
     -------
@@ -213,7 +229,7 @@ def assemble_ppe(pos, kind, unknown, start, idx, re, wk, shift, *, mirror=False,
     ghost = np.empty(M)
     pold = np.zeros(len(pos)) if p_old is None else np.ascontiguousarray(p_old, dtype=np.float64)
     _row_fill(pos, kind, unk, urows, start, idx, re, wk, float(shift), bool(mirror), float(rho),
-              float(g[0]), float(g[1]), pold, cap, room_indices, room_data, cnt, diag, ghost)
+              float(g[0]), float(g[1]), pold, cap, room_indices, room_data, cnt, diag, ghost, dist, wts)
     indptr = np.zeros(M + 1, np.int64)
     np.cumsum(cnt, out=indptr[1:])
     small = max(M, int(indptr[-1])) < np.iinfo(np.int32).max     # scipy's own index type: no cast later
