@@ -324,34 +324,18 @@ def restrict_neighbours(pos: np.ndarray, start: np.ndarray, idx: np.ndarray, r_c
 
 
 @njit(**JIT_PARALLEL)
-def _sub_fill_r2(pos, start, idx, r2, room, room_r2, cnt):
-    """:func:`_sub_fill` that also keeps each pair's squared distance in ``room_r2``."""
-    N = start.shape[0] - 1
-    for i in prange(N):
-        k = start[i]
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        for s in range(start[i], start[i + 1]):
-            j = idx[s]
-            dx = pos[j, 0] - xi
-            dy = pos[j, 1] - yi
-            q = dx * dx + dy * dy
-            room[k] = j
-            room_r2[k] = q
-            if q <= r2:
-                k += 1
-        cnt[i] = k - start[i]
-
-
-@njit(**JIT_PARALLEL)
-def _compact_weights(room_start, room, room_r2, sub_start, sub_idx, dist, w, re, wk):
-    """:func:`_compact`, with the distance ``sqrt(r^2)`` and the weight ``weight(r, re, wk)`` of each pair."""
+def _compact_weights(pos, room_start, room, sub_start, sub_idx, dist, w, re, wk):
+    """:func:`_compact`, with the distance and the weight ``weight(r, re, wk)`` of each kept pair (its
+    squared distance found again from the positions: cheaper than keeping it for every candidate)."""
     for i in prange(sub_start.shape[0] - 1):
         a = room_start[i]
         b = sub_start[i]
         for k in range(sub_start[i + 1] - b):
-            sub_idx[b + k] = room[a + k]
-            r = np.sqrt(room_r2[a + k])
+            j = room[a + k]
+            sub_idx[b + k] = j
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            r = np.sqrt(dx * dx + dy * dy)
             dist[b + k] = r
             w[b + k] = weight(r, re, wk)
 
@@ -370,15 +354,14 @@ def restrict_with_weights(pos: np.ndarray, start: np.ndarray, idx: np.ndarray, r
     N = len(start) - 1
     cnt = np.empty(N, np.int64)
     room = np.empty(len(idx), np.int64)
-    room_r2 = np.empty(len(idx))
-    _sub_fill_r2(pos, start, idx, float(r_cut) ** 2, room, room_r2, cnt)
+    _sub_fill(pos, start, idx, float(r_cut) ** 2, room, cnt)
     sub_start = np.zeros(N + 1, np.int64)
     np.cumsum(cnt, out=sub_start[1:])
     M = int(sub_start[-1])
     sub_idx = np.empty(M, np.int64)
     dist = np.empty(M)
     w = np.empty(M)
-    _compact_weights(start, room, room_r2, sub_start, sub_idx, dist, w, float(re), int(wk))
+    _compact_weights(pos, start, room, sub_start, sub_idx, dist, w, float(re), int(wk))
     return sub_start, sub_idx, dist, w
 
 
