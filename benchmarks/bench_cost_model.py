@@ -63,12 +63,15 @@ def _candidates(cell, cell_start, ny, nx, active):
 def model(name: str, a: tuple, out) -> tuple[int, int, float, float, float] | None:
     """(rows, pairs, streamed bytes, gathered bytes, flops) of one call, or None for a kernel not modelled."""
     if name == "density_pass":
-        pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, wk_lap, coef, lap_rows = a
+        pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, wk_lap, coef, lap_rows = a[:15]
+        given = len(a) > 15 and a[15] is not None     # the pairs' distances and weights handed in
         with_div, with_lap = len(vel) == len(pos), len(u) == len(pos)
         m, p = _row_pairs(start, rows | (lap_rows if with_lap else False))
         row_b = 8 + 1 + 16 + 5 * 8 + (16 if with_div else 0) + (32 if with_lap else 0)
-        flops = 14 + (8 if wk2 >= 0 else 0) + (9 if with_div else 0) + (7 if with_lap else 0)
-        return m, p, row_b * len(pos) + 8 * p, (17 + 16 * with_div + 16 * with_lap) * p, flops * p
+        # a handed pair skips its square root and its second weight (8 flop)
+        flops = 14 + (0 if given else 8 if wk2 >= 0 else 0) + (9 if with_div else 0) + (7 if with_lap else 0)
+        return (m, p, row_b * len(pos) + (24 if given else 8) * p, (17 + 16 * with_div + 16 * with_lap) * p,
+                flops * p)
     if name == "_rooms":
         cell, cell_start, ny, nx, active = a[:5]
         m = int(np.count_nonzero(active))
@@ -81,6 +84,10 @@ def model(name: str, a: tuple, out) -> tuple[int, int, float, float, float] | No
         pos, start, idx = a[:3]
         m, p = _row_pairs(start)
         return m, p, 24 * len(pos) + 16 * p, 16 * p, 5 * p
+    if name == "_compact_weights":
+        pos, room_start, room, sub_start, sub_idx = a[:5]
+        n_rows, p = len(sub_start) - 1, len(sub_idx)
+        return n_rows, p, 24 * n_rows + 32 * p, 16 * p, 14 * p
     if name in ("_compact", "_compact_rows"):
         out_idx = a[3] if name == "_compact" else a[4]
         n_rows = len(a[2]) - 1 if name == "_compact" else len(a[3]) - 1
@@ -91,11 +98,13 @@ def model(name: str, a: tuple, out) -> tuple[int, int, float, float, float] | No
         rows = np.zeros(len(pos), bool)
         rows[urows] = True
         m, p = _row_pairs(start, rows)
-        return m, p, 8 * 4 * m + 8 * p + 16 * (p + m), 25 * p, 14 * p
+        given = len(a) > 20 and a[20] is not None     # distances (and weights) handed in: no square root
+        return m, p, 8 * 4 * m + (24 if given else 8) * p + 16 * (p + m), 25 * p, (5 if given else 14) * p
     if name in ("corrected_gradient", "wall_pressure", "laplacian_vector", "strain_rate", "eddy_laplacian",
                 "collision", "pair_repulsion"):
-        if name == "corrected_gradient":
-            start, idx, rows, g, fl = a[3], a[4], a[7], 25, 32
+        given = name == "corrected_gradient" and len(a) > 13 and a[13] is not None
+        if name == "corrected_gradient":      # 9 flop fewer with the distances and weights handed in
+            start, idx, rows, g, fl = a[3], a[4], a[7], 25, 23 if given else 32
         elif name == "wall_pressure":
             start, idx, rows, g, fl = a[3], a[4], a[10], 25, 14
         elif name == "laplacian_vector":
@@ -107,7 +116,8 @@ def model(name: str, a: tuple, out) -> tuple[int, int, float, float, float] | No
         else:
             start, idx, rows, g, fl = a[3], a[4], a[8], 33, 6
         m, p = _row_pairs(start, rows)
-        return m, p, (8 + 1 + 16 + 16) * (len(start) - 1) + 8 * p, g * p, fl * p
+        per_pair = 24 if name == "corrected_gradient" and given else 8
+        return m, p, (8 + 1 + 16 + 16) * (len(start) - 1) + per_pair * p, g * p, fl * p
     if name == "_pcg_two_level":
         indptr, indices, data, diag, b, x0, lab, L, bw = a[:9]
         iters = int(out[1]) + 1

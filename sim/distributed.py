@@ -16,6 +16,7 @@ runs the task again elsewhere (``distributed.scheduler.allowed-failures``,
 
 from __future__ import annotations
 
+import os
 from contextlib import contextmanager
 
 from .errors import UserError
@@ -37,7 +38,13 @@ def wanted(workers: int | None, scheduler: str | None) -> bool:
 def client(workers: int | None = None, scheduler: str | None = None, *, quiet: bool = False):
     """A ``dask.distributed.Client``: a LocalCluster of ``workers`` processes (one
     thread each: the kernels and renderers use their own threads), or the
-    cluster at ``scheduler``. Prints the dashboard link when there is one."""
+    cluster at ``scheduler``. Prints the dashboard link when there is one.
+
+    A local worker's kernels get its share of the cores (``NUMBA_NUM_THREADS``
+    of the cores over ``workers``, unless the user set it): with every core's
+    worth of threads in each worker the machine would be oversubscribed, and
+    the kernels' OpenMP workers spin between parallel regions
+    (:mod:`sim.kernels.conf`), taking the cores from the other workers."""
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:
@@ -51,8 +58,12 @@ def client(workers: int | None = None, scheduler: str | None = None, *, quiet: b
                 raise UserError(f"Cannot reach the Dask scheduler at '{scheduler}' ({exc}); check the "
                                 f"address, or use --workers N for a local cluster.") from None
         else:
+            env = {}
+            if "NUMBA_NUM_THREADS" not in os.environ:
+                cores = os.cpu_count() or 1
+                env["NUMBA_NUM_THREADS"] = str(max(1, cores // (workers or cores)))
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=40)
+                                   dashboard_address=":0", silence_logs=40, env=env)
             c = Client(cluster)
         if not quiet:
             link = getattr(c, "dashboard_link", None)

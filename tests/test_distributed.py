@@ -30,6 +30,24 @@ def cluster():
             yield c
 
 
+def _kernel_threads():
+    import numba
+
+    return numba.config.NUMBA_NUM_THREADS
+
+
+def test_local_workers_share_the_cores_among_their_kernels(cluster):
+    """Each of the 2 local workers' kernels gets half the cores (at least one thread): every core's worth of
+    threads in each worker would oversubscribe the machine with spinning OpenMP workers."""
+    import os
+
+    if "NUMBA_NUM_THREADS" in os.environ:
+        pytest.skip("NUMBA_NUM_THREADS is set: the workers keep it")
+    want = max(1, (os.cpu_count() or 1) // 2)
+    got = cluster.run(_kernel_threads)
+    assert len(got) == 2 and set(got.values()) == {want}
+
+
 def test_a_movie_on_dask_is_the_serial_movie(tmp_path, cluster):
     from mistviz.animate import animate
 
