@@ -312,15 +312,21 @@ def restrict_neighbours(pos: np.ndarray, start: np.ndarray, idx: np.ndarray, r_c
     ``pos``. Each row keeps the order of the existing list, so a sum over the
     pairs within ``r_cut`` is the same over either.
     """
+    room, sub_start = _restricted_rooms(pos, start, idx, r_cut)
+    sub_idx = np.empty(sub_start[-1], np.int64)
+    _compact(start, room, sub_start, sub_idx)
+    return sub_start, sub_idx
+
+
+def _restricted_rooms(pos, start, idx, r_cut):
+    """The rows of the restriction in the rooms of ``idx`` (:func:`_sub_fill`) and their CSR pointers."""
     N = len(start) - 1
     cnt = np.empty(N, np.int64)
     room = np.empty(len(idx), np.int64)
     _sub_fill(pos, start, idx, float(r_cut) ** 2, room, cnt)
     sub_start = np.zeros(N + 1, np.int64)
     np.cumsum(cnt, out=sub_start[1:])
-    sub_idx = np.empty(sub_start[-1], np.int64)
-    _compact(start, room, sub_start, sub_idx)
-    return sub_start, sub_idx
+    return room, sub_start
 
 
 @njit(**JIT_PARALLEL)
@@ -351,12 +357,7 @@ def restrict_with_weights(pos: np.ndarray, start: np.ndarray, idx: np.ndarray, r
     pressure gradient at the dam break's t = 0.8 s frame 1.67x as fast with
     them: its square root and weight are a third of its work).
     """
-    N = len(start) - 1
-    cnt = np.empty(N, np.int64)
-    room = np.empty(len(idx), np.int64)
-    _sub_fill(pos, start, idx, float(r_cut) ** 2, room, cnt)
-    sub_start = np.zeros(N + 1, np.int64)
-    np.cumsum(cnt, out=sub_start[1:])
+    room, sub_start = _restricted_rooms(pos, start, idx, r_cut)
     M = int(sub_start[-1])
     sub_idx = np.empty(M, np.int64)
     dist = np.empty(M)
