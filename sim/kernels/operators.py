@@ -107,7 +107,7 @@ def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, w
     # the square root: the skin of a list holds a fifth to two fifths of its pairs (changes no sum)
     reach = max(re, re_lap) if with_lap else re
     out2 = reach * reach * (1.0 + 1e-9)
-    rl = np.flatnonzero(rows | lap_rows) if with_lap else np.flatnonzero(rows)     # (row split)
+    rl = np.flatnonzero(rows | lap_rows) if with_lap else np.flatnonzero(rows)     # (row split, above)
     for t in prange(rl.shape[0]):
         i = rl[t]
         row = rows[i]
@@ -229,7 +229,7 @@ def laplacian_vector(u, pos, start, idx, re, wk, coef, rows):
     """
     N = pos.shape[0]
     out = np.zeros((N, 2))
-    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (see row_split)
+    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (row split, above)
     for t in prange(rl.shape[0]):
         i = rl[t]
         ax = 0.0
@@ -258,7 +258,7 @@ def laplacian_scalar(phi, pos, kind, start, idx, re, wk, coef, rows, with_dummie
     """
     N = pos.shape[0]
     out = np.zeros(N)
-    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (see row_split)
+    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (row split, above)
     for t in prange(rl.shape[0]):
         i = rl[t]
         a = 0.0
@@ -282,7 +282,7 @@ def divergence(u, pos, start, idx, re, wk, coef, rows):
     """``coef * sum_j (u_j - u_i) . r_ij / r^2 w_ij``; ``coef = D / n0`` gives div u."""
     N = pos.shape[0]
     out = np.zeros(N)
-    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (see row_split)
+    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (row split, above)
     for t in prange(rl.shape[0]):
         i = rl[t]
         a = 0.0
@@ -305,7 +305,7 @@ def density_rate(u, pos, start, idx, re, wk, rows):
     """``Dn_i/Dt = sum_j w'(r) (r_ij . u_ij) / r`` (Khayyer and Gotoh 2009), all kinds."""
     N = pos.shape[0]
     out = np.zeros(N)
-    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (see row_split)
+    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (row split, above)
     for t in prange(rl.shape[0]):
         i = rl[t]
         a = 0.0
@@ -327,7 +327,7 @@ def min_pressure(p, pos, kind, start, idx, re, rows):
     """``p^_i = min(p_i, min_j p_j)`` over fluid and wall neighbours within ``re`` (dummies left out)."""
     N = pos.shape[0]
     out = p.copy()
-    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (see row_split)
+    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (row split, above)
     for t in prange(rl.shape[0]):
         i = rl[t]
         m = p[i]
@@ -365,7 +365,7 @@ def pressure_gradient(p, phat, pos, kind, start, idx, re, wk, coef, rows, cmps):
     """
     N = pos.shape[0]
     out = np.zeros((N, 2))
-    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (see row_split)
+    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (row split, above)
     for t in prange(rl.shape[0]):
         i = rl[t]
         sx = 0.0
@@ -457,7 +457,7 @@ def collision(pos, vel, kind, start, idx, dist, restitution, dt, rows):
     newvel = vel.copy()
     hits = 0
     d2 = dist * dist
-    rl = np.flatnonzero(rows)      # (row split)
+    rl = np.flatnonzero(rows)      # the set rows (row split, above)
     for t in prange(rl.shape[0]):
         i = rl[t]
         xi = pos[i, 0]
@@ -547,7 +547,7 @@ def corrected_gradient(p, pos, kind, start, idx, re, wk, rows, mirror, rho, gx, 
     """
     N = pos.shape[0]
     out = np.zeros((N, 2))
-    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (see row_split)
+    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (row split, above)
     for t in prange(rl.shape[0]):
         i = rl[t]
         sx = 0.0
@@ -629,7 +629,7 @@ def pair_repulsion(pos, vel, kind, start, idx, dist, coef, dt, rows, kick):
     newvel = vel.copy()
     hits = 0
     d2 = dist * dist
-    rl = np.flatnonzero(rows)      # (row split)
+    rl = np.flatnonzero(rows)      # the set rows (row split, above)
     for t in prange(rl.shape[0]):
         i = rl[t]
         xi = pos[i, 0]

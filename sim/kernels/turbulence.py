@@ -302,7 +302,7 @@ def strain_rate(u, pos, start, idx, re, wk, coef, rows):
     N = pos.shape[0]
     out = np.zeros(N)
     out2 = re * re * (1.0 + 1e-9)     # beyond re with a margin over the square root's rounding
-    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (see row_split)
+    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (row split, sim.kernels.operators)
     for t in prange(rl.shape[0]):
         i = rl[t]
         gxx = gxy = gyx = gyy = 0.0
@@ -343,7 +343,7 @@ def eddy_laplacian(u, pos, start, idx, re, wk, coef, nut, rows):
     N = pos.shape[0]
     out = np.zeros((N, 2))
     out2 = re * re * (1.0 + 1e-9)     # beyond re with a margin over the square root's rounding
-    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (see row_split)
+    rl = np.flatnonzero(rows)      # the set rows, as many to each thread (row split, sim.kernels.operators)
     for t in prange(rl.shape[0]):
         i = rl[t]
         ax = 0.0
