@@ -17,7 +17,7 @@ from sim.cases.base import lattice
 from sim.classify import ClassifyParams, classify_particles
 from sim.kernels import operators as ops
 from sim.kernels.neighbours import build_neighbours
-from sim.kernels.weights import reference_values, weight_code
+from sim.kernels.weights import reference_values, weight, weight_code, weights_into
 from sim.state import BULK, FLUID, ISOLATED, SURFACE
 
 
@@ -165,6 +165,49 @@ def test_density_with_two_weights_in_one_pass_equals_two_passes():
     want = ops.laplacian_vector(u, pos, start, idx, 2.0 * d, w_sol, 3.0, fluid)
     assert np.array_equal(n, m) and np.array_equal(asym, a) and np.array_equal(nf, c)
     assert np.array_equal(lap, want) and np.abs(want).max() > 1.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(r=st.lists(st.floats(0.0, 0.05), min_size=1, max_size=40), kind=st.sampled_from([0, 1]))
+def test_weights_into_gives_the_weight_of_every_distance_to_the_bit(r, kind):
+    """The branch-free weights of a row (``weights_into``) are ``weight`` of each distance, 0 beyond
+    ``re`` and at ``r = 0`` (standard weight clamped at ``R_MIN_FRAC re``) alike."""
+    r = np.array(r + [0.0, 0.021, 0.0210000001])
+    re = 0.021
+    out = np.full(len(r) + 3, np.nan)
+    weights_into(r, len(r), re, kind, out)
+    want = np.array([weight(x, re, kind) for x in r])
+    assert np.array_equal(out[:len(r)], want) and np.all(np.isnan(out[len(r):]))
+
+
+@pytest.mark.parametrize("wk2, with_div, re_lap", [(-1, False, 2.1), (1, True, 2.1), (1, False, 3.0), (-1, True, 1.5)])
+def test_buffered_density_pass_gives_the_bits_of_the_one_loop_pass(wk2, with_div, re_lap):
+    """``density_pass`` without distances (its rows gathered into buffers, weighed without a jump)
+    gives every output bit for bit as its one-loop form (the same pass handed distances that no
+    pair may use, ``same`` all False), on a disordered block with walls, a list with a skin (pairs
+    beyond both radii), a row mask, a crowded spot and a lone particle; and the two are not
+    trivially equal (each output non-zero somewhere)."""
+    d = 0.01
+    rng = np.random.default_rng(11)
+    pos = lattice(0, 0.3, 0, 0.2, d) + rng.uniform(-0.3, 0.3, (600, 2)) * d
+    pos = np.vstack([pos, pos[100] + rng.uniform(-0.05, 0.05, (30, 2)) * d, [[0.6, 0.5]]])
+    kind = np.where(pos[:, 1] < 0.02, 1, 0).astype(np.int8)
+    rows = rng.random(len(pos)) < 0.9
+    fluid = kind == 0
+    start, idx = build_neighbours(pos, max(2.1, re_lap) * d + 0.4 * d)
+    vel = rng.normal(size=pos.shape) if with_div else np.zeros((0, 2))
+    u = rng.normal(size=pos.shape)
+    w_cls = weight_code("standard")
+    args = (pos, kind, start, idx, 2.1 * d, w_cls, wk2, d, rows, vel, u, re_lap * d, weight_code("wendland"), 3.0,
+            fluid)
+    got = ops.density_pass(*args)
+    nowhere = np.zeros(len(pos), np.bool_)
+    want = ops.density_pass(*args, np.zeros(len(idx)), np.zeros(len(idx)), nowhere)
+    for name, g, w in zip(("n", "asym", "nfluid", "n2", "div", "lap"), got, want):
+        assert np.array_equal(g, w), name
+    n, asym, nfluid, n2, div, lap = got
+    assert n.max() > 0 and asym.max() > 0 and nfluid.max() > 0 and np.abs(lap).max() > 0
+    assert (n2.max() > 0) == (wk2 >= 0) and (np.abs(div).max() > 0) == with_div
 
 
 def test_gradient_models_are_registered_by_their_configuration_names_and_give_a_linear_field():

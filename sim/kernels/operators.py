@@ -48,7 +48,11 @@ import numpy as np
 from numba import njit, prange
 
 from .conf import JIT, JIT_PARALLEL
-from .weights import R_MIN_FRAC, weight
+from .weights import R_MIN_FRAC, weight, weights_into
+
+#: rows a parallel block of a buffered kernel (:func:`density_pass`) takes in turn, with one set of
+#: buffers for the block (buffers of their own let the compiler see that they overlap nothing)
+ROW_BLOCK = 64
 
 # Row split: the kernels' parallel loops run over the list of the rows they evaluate
 # (``np.flatnonzero(rows)``), not over every particle with a test, so that each thread gets as
@@ -69,6 +73,16 @@ def dweight(r, re, kind):
         return -20.0 * q * a * a * a / re
     rr = max(r, R_MIN_FRAC * re)
     return -re / (rr * rr)
+
+
+@njit(**JIT)
+def longest_row(start, rows):
+    """The most pairs of any row listed in ``rows`` (indices): the size of a row's buffers."""
+    m = 0
+    for t in range(rows.shape[0]):
+        i = rows[t]
+        m = max(m, start[i + 1] - start[i])
+    return m
 
 
 @njit(**JIT_PARALLEL)
@@ -92,6 +106,18 @@ def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, w
     computing its own (the same bits; the scheme's walls fall with gravity
     in ``pos`` while its fluid stays at ``r*``).
 
+    Without ``dist`` a row runs in three loops: its pairs within reach are
+    gathered into buffers (one set for each :data:`ROW_BLOCK` rows), their
+    square roots and weights taken in loops without a jump
+    (:func:`sim.kernels.weights.weights_into`), and the sums taken over the
+    buffers in the row's order, a pair beyond a radius adding its weight 0
+    (which leaves a sum as it was): the same bits as one loop over the
+    pairs, where a test that the distances make unpredictable stood between
+    each pair's loads and its square root and division (the classification
+    at the end of a dam-break step, 257k pairs, 1.8 against 3.5 ms on one
+    thread). With ``dist``, most pairs need no square root and one weight,
+    and one loop is quicker.
+
     Returns ``n, asym, nfluid, n2, div, lap``.
     """
     N = pos.shape[0]
@@ -103,73 +129,119 @@ def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, w
     lap = np.zeros((N, 2))
     with_div = vel.shape[0] == N
     with_lap = u.shape[0] == N
-    # pairs beyond both radii (with a margin over the rounding of the square root) are left before
-    # the square root: the skin of a list holds a fifth to two fifths of its pairs (changes no sum)
+    # pairs beyond both radii (with a margin over the rounding of the square root) are left out before
+    # the square root: the skin of a list holds a fifth to a half of its pairs (changes no sum)
     reach = max(re, re_lap) if with_lap else re
     out2 = reach * reach * (1.0 + 1e-9)
     rl = np.flatnonzero(rows | lap_rows) if with_lap else np.flatnonzero(rows)     # (row split, above)
-    for t in prange(rl.shape[0]):
-        i = rl[t]
-        row = rows[i]
-        lrow = with_lap and lap_rows[i]
-        s = 0.0
-        s2 = 0.0
-        sd = 0.0
-        sx = 0.0
-        sy = 0.0
-        c = 0
-        ax = 0.0
-        ay = 0.0
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        for k in range(start[i], start[i + 1]):
-            j = idx[k]
-            dx = pos[j, 0] - xi
-            dy = pos[j, 1] - yi
-            r2 = dx * dx + dy * dy
-            if r2 > out2:
-                continue
-            known = False
-            wg = 0.0
-            if dist is not None:
-                if same[i] and same[j]:
-                    known = True
-                    r = dist[k]
-                    wg = wts[k]
-                else:
-                    r = np.sqrt(r2)
-            else:
-                r = np.sqrt(r2)
-            if row and r <= re:
-                if known and wk2 < 0:
-                    w = wg
-                else:
-                    w = weight(r, re, wk)
-                s += w
-                w2 = w
+    longest = longest_row(start, rl) if dist is None else 0
+    for blk in prange((rl.shape[0] + ROW_BLOCK - 1) // ROW_BLOCK):
+        bj = np.empty(longest, np.int64)
+        bdx = np.empty(longest)
+        bdy = np.empty(longest)
+        br = np.empty(longest)
+        bw = np.empty(longest)
+        bw2 = np.empty(longest)
+        bwl = np.empty(longest)
+        for t in range(blk * ROW_BLOCK, min(rl.shape[0], (blk + 1) * ROW_BLOCK)):
+            i = rl[t]
+            row = rows[i]
+            lrow = with_lap and lap_rows[i]
+            s = 0.0
+            s2 = 0.0
+            sd = 0.0
+            sx = 0.0
+            sy = 0.0
+            c = 0
+            ax = 0.0
+            ay = 0.0
+            xi = pos[i, 0]
+            yi = pos[i, 1]
+            if dist is None:
+                # 1. the pairs within reach, in the row's order (each written, the end moved past the kept)
+                m = 0
+                for k in range(start[i], start[i + 1]):
+                    j = idx[k]
+                    dx = pos[j, 0] - xi
+                    dy = pos[j, 1] - yi
+                    r2 = dx * dx + dy * dy
+                    bj[m] = j
+                    bdx[m] = dx
+                    bdy[m] = dy
+                    br[m] = r2
+                    m += 1 if r2 <= out2 else 0
+                # 2. distances and weights, no branch
+                for q in range(m):
+                    br[q] = np.sqrt(br[q])
+                weights_into(br, m, re, wk, bw)
                 if wk2 >= 0:
-                    w2 = wg if known else weight(r, re, wk2)
-                    s2 += w2
-                if with_div and r2 > 0.0:
-                    sd += ((vel[j, 0] - vel[i, 0]) * dx + (vel[j, 1] - vel[i, 1]) * dy) / r2 * w2
-                sx += w * dx
-                sy += w * dy
-                if kind[j] == 0:
-                    c += 1
-            if lrow and r <= re_lap:
-                w = weight(r, re_lap, wk_lap)
-                ax += (u[j, 0] - u[i, 0]) * w
-                ay += (u[j, 1] - u[i, 1]) * w
-        if row:
-            n[i] = s
-            n2[i] = s2
-            div[i] = sd
-            nfluid[i] = c
-            if s > 0.0:
-                asym[i] = np.sqrt(sx * sx + sy * sy) / (l0 * s)
-        if lrow:
-            lap[i, 0] = coef * ax
-            lap[i, 1] = coef * ay
+                    weights_into(br, m, re, wk2, bw2)
+                if with_lap:
+                    weights_into(br, m, re_lap, wk_lap, bwl)
+                # 3. the sums in the row's order, a pair beyond a radius adding 0 (its weight)
+                for q in range(m):
+                    j = bj[q]
+                    r = br[q]
+                    dx = bdx[q]
+                    dy = bdy[q]
+                    inside = r <= re
+                    w = bw[q]
+                    s += w
+                    w2 = w
+                    if wk2 >= 0:
+                        w2 = bw2[q]
+                        s2 += w2
+                    if with_div and inside:
+                        r2 = dx * dx + dy * dy
+                        if r2 > 0.0:
+                            sd += ((vel[j, 0] - vel[i, 0]) * dx + (vel[j, 1] - vel[i, 1]) * dy) / r2 * w2
+                    sx += w * dx
+                    sy += w * dy
+                    c += 1 if inside and kind[j] == 0 else 0
+                    if with_lap:
+                        ax += (u[j, 0] - u[i, 0]) * bwl[q]
+                        ay += (u[j, 1] - u[i, 1]) * bwl[q]
+            else:
+                for k in range(start[i], start[i + 1]):
+                    j = idx[k]
+                    dx = pos[j, 0] - xi
+                    dy = pos[j, 1] - yi
+                    r2 = dx * dx + dy * dy
+                    if r2 > out2:
+                        continue
+                    known = same[i] and same[j]
+                    wg = wts[k] if known else 0.0
+                    r = dist[k] if known else np.sqrt(r2)
+                    if row and r <= re:
+                        if known and wk2 < 0:
+                            w = wg
+                        else:
+                            w = weight(r, re, wk)
+                        s += w
+                        w2 = w
+                        if wk2 >= 0:
+                            w2 = wg if known else weight(r, re, wk2)
+                            s2 += w2
+                        if with_div and r2 > 0.0:
+                            sd += ((vel[j, 0] - vel[i, 0]) * dx + (vel[j, 1] - vel[i, 1]) * dy) / r2 * w2
+                        sx += w * dx
+                        sy += w * dy
+                        if kind[j] == 0:
+                            c += 1
+                    if lrow and r <= re_lap:
+                        w = weight(r, re_lap, wk_lap)
+                        ax += (u[j, 0] - u[i, 0]) * w
+                        ay += (u[j, 1] - u[i, 1]) * w
+            if row:
+                n[i] = s
+                n2[i] = s2
+                div[i] = sd
+                nfluid[i] = c
+                if s > 0.0:
+                    asym[i] = np.sqrt(sx * sx + sy * sy) / (l0 * s)
+            if lrow:
+                lap[i, 0] = coef * ax
+                lap[i, 1] = coef * ay
     return n, asym, nfluid, n2, div, lap
 
 

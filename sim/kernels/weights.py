@@ -55,6 +55,29 @@ def weight(r, re, kind):
     return re / rr - 1.0
 
 
+@njit(**JIT)
+def weights_into(r, m, re, kind, out):
+    """``out[:m]``: :func:`weight` of each ``r[:m]``, the same bits, in a loop without a jump.
+
+    The value is computed for every ``r`` and replaced by 0 beyond ``re`` (a
+    select, not a jump): a kernel that gathers a row's distances first and
+    weighs them here does not wait on a test that the distances make
+    unpredictable, and the divisions of one row overlap
+    (:func:`sim.kernels.operators.density_pass`).
+    """
+    if kind == 1:
+        for k in range(m):
+            q = r[k] / re
+            a = 1.0 - q
+            w = a * a * a * a * (1.0 + 4.0 * q)
+            out[k] = w if r[k] <= re else 0.0
+    else:
+        r_min = R_MIN_FRAC * re
+        for k in range(m):
+            w = re / max(r[k], r_min) - 1.0
+            out[k] = w if r[k] <= re else 0.0
+
+
 def weight_code(name: str) -> int:
     """The integer code of a weight name (``standard`` or ``wendland``)."""
     try:
