@@ -74,17 +74,17 @@ def _scan_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, k):
     cy = c - cx * ny
     k0 = k
     write = idx.shape[0] > 0
+    y0 = max(cy - 1, 0)
+    y1 = min(cy + 2, ny)
     for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
-        for ay in range(max(cy - 1, 0), min(cy + 2, ny)):
-            b = ax * ny + ay
-            for s in range(cell_start[b], cell_start[b + 1]):
-                dx = spos[s, 0] - xi
-                dy = spos[s, 1] - yi
-                j = order[s]
-                if dx * dx + dy * dy <= r2 and j != i:
-                    if write:
-                        idx[k] = j
-                    k += 1
+        for s in range(cell_start[ax * ny + y0], cell_start[ax * ny + y1]):    # a column's three cells
+            dx = spos[s, 0] - xi
+            dy = spos[s, 1] - yi
+            j = order[s]
+            if dx * dx + dy * dy <= r2 and j != i:
+                if write:
+                    idx[k] = j
+                k += 1
     return k - k0
 
 
@@ -99,16 +99,17 @@ def _fill_row(i, pos, spos, order, cell, cell_start, ny, nx, r2, idx, k):
     c = cell[i]
     cx = c // ny
     cy = c - cx * ny
+    y0 = max(cy - 1, 0)
+    y1 = min(cy + 2, ny)
     for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
-        for ay in range(max(cy - 1, 0), min(cy + 2, ny)):
-            b = ax * ny + ay
-            for s in range(cell_start[b], cell_start[b + 1]):
-                dx = spos[s, 0] - xi
-                dy = spos[s, 1] - yi
-                j = order[s]
-                idx[k] = j
-                if dx * dx + dy * dy <= r2 and j != i:
-                    k += 1
+        # the three cells of a column are consecutive in the cell order: one run of candidates
+        for s in range(cell_start[ax * ny + y0], cell_start[ax * ny + y1]):
+            dx = spos[s, 0] - xi
+            dy = spos[s, 1] - yi
+            j = order[s]
+            idx[k] = j
+            if dx * dx + dy * dy <= r2 and j != i:
+                k += 1
     return k
 
 
