@@ -50,9 +50,9 @@ from numba import njit, prange
 from .conf import JIT, JIT_PARALLEL
 from .weights import R_MIN_FRAC, weight, weights_into
 
-#: rows a parallel block of a buffered kernel (:func:`density_pass`) takes in turn, with one set of
-#: buffers for the block (buffers of their own let the compiler see that they overlap nothing)
-ROW_BLOCK = 64
+#: shares of the rows of a buffered kernel (:func:`density_pass`), each with its own buffers: the
+#: threads take them in equal runs (16 each on 2 threads), so up to this many threads find work
+BUFFER_PARTS = 32
 
 # Row split: the kernels' parallel loops run over the list of the rows they evaluate
 # (``np.flatnonzero(rows)``), not over every particle with a test, so that each thread gets as
@@ -107,16 +107,18 @@ def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, w
     in ``pos`` while its fluid stays at ``r*``).
 
     Without ``dist`` a row runs in three loops: its pairs within reach are
-    gathered into buffers (one set for each :data:`ROW_BLOCK` rows), their
+    gathered into buffers (one set for each thread), their
     square roots and weights taken in loops without a jump
     (:func:`sim.kernels.weights.weights_into`), and the sums taken over the
     buffers in the row's order, a pair beyond a radius adding its weight 0
     (which leaves a sum as it was): the same bits as one loop over the
     pairs, where a test that the distances make unpredictable stood between
     each pair's loads and its square root and division (the classification
-    at the end of a dam-break step, 257k pairs, 1.8 against 3.5 ms on one
-    thread). With ``dist``, most pairs need no square root and one weight,
-    and one loop is quicker.
+    at the end of a step at the dam break's t = 0.8 s frame, 257k pairs:
+    1.8 against 3.5 ms on one thread; in the step, on two, 1.77 against
+    2.85 ms, the step 1.08x as fast). With ``dist``, most pairs need no
+    square root and one weight, and one loop is quicker (a buffered form
+    took twice as long).
 
     Returns ``n, asym, nfluid, n2, div, lap``.
     """
@@ -135,15 +137,22 @@ def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, w
     out2 = reach * reach * (1.0 + 1e-9)
     rl = np.flatnonzero(rows | lap_rows) if with_lap else np.flatnonzero(rows)     # (row split, above)
     longest = longest_row(start, rl) if dist is None else 0
-    for blk in prange((rl.shape[0] + ROW_BLOCK - 1) // ROW_BLOCK):
-        bj = np.empty(longest, np.int64)
-        bdx = np.empty(longest)
-        bdy = np.empty(longest)
-        br = np.empty(longest)
-        bw = np.empty(longest)
-        bw2 = np.empty(longest)
-        bwl = np.empty(longest)
-        for t in range(blk * ROW_BLOCK, min(rl.shape[0], (blk + 1) * ROW_BLOCK)):
+    # the rows in BUFFER_PARTS shares, each with its buffers (allocated here: buffers allocated by
+    # the threads themselves, a set for each block of 64 rows, made the rest of a dam-break step
+    # 0.8 ms slower, as much as the buffers saved)
+    R = rl.shape[0]
+    parts = BUFFER_PARTS
+    BJ = np.empty((parts, longest), np.int64)
+    BF = np.empty((parts, 6, longest))
+    for part in prange(parts):
+        bj = BJ[part]
+        bdx = BF[part, 0]
+        bdy = BF[part, 1]
+        br = BF[part, 2]
+        bw = BF[part, 3]
+        bw2 = BF[part, 4]
+        bwl = BF[part, 5]
+        for t in range(part * R // parts, (part + 1) * R // parts):
             i = rl[t]
             row = rows[i]
             lrow = with_lap and lap_rows[i]
