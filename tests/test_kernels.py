@@ -8,6 +8,9 @@ for these fields up to the lattice symmetry); the standard gradient of a
 linear field ``p = a x + b y`` (with ``p_i`` itself as the shift) within 2 %.
 """
 
+import os
+import sys
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -267,3 +270,39 @@ def test_any_nonzero_of_kind_is_numpys_any_of_the_selection(values, seed):
     a = np.array(values, dtype=np.float64)
     kind = np.random.default_rng(seed).integers(0, 3, len(a)).astype(np.int8)
     assert any_nonzero_of_kind(a, kind, 0) == bool(np.any(a[kind == 0]))
+
+
+_FAULTS = """
+import resource, sys
+import os
+import sys
+
+import numpy as np
+import sim.kernels.conf as conf
+for _ in range(3):
+    np.ones(1 << 19)            # 4 MB, as the rooms of a neighbour list
+f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(40):
+    a = np.ones(1 << 19)
+    del a
+print(conf.MALLOC_TUNED, (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0) / 40)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc")
+def test_freed_arrays_are_kept_for_the_next_ones_unless_the_user_tunes_malloc():
+    """Importing the kernels lets glibc keep freed memory: a 4 MB array allocated again after it was
+    freed takes no fresh pages (under 20 faults; 500 here without the setting); with the user's own
+    ``MALLOC_MMAP_THRESHOLD_`` (here glibc's 128 kB default, fixed) the setting is left alone and
+    every allocation faults its pages in again."""
+    import subprocess
+
+    def faults(**env):
+        out = subprocess.run([sys.executable, "-c", _FAULTS], env={**os.environ, **env}, check=True,
+                             capture_output=True, text=True).stdout.split()
+        return out[0] == "True", float(out[1])
+
+    tuned, n = faults()
+    assert tuned and n < 20
+    tuned, n = faults(MALLOC_MMAP_THRESHOLD_="131072")
+    assert not tuned and n > 200
