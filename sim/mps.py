@@ -94,6 +94,13 @@ NEIGHBOUR_SKIN = 0.25
 #: new lists get this much more skin than the step asks for, so that a step asking a hair more than the
 #: last one (a jet slowing under gravity takes longer steps) keeps them
 SKIN_HEADROOM = 1.5
+#: the pairs at r* reach PAIRS_MARGIN_MOVES times the last step's farthest move from r* to r^{n+1}
+#: farther than the kernels need, within [PAIRS_MARGIN_MIN, PAIRS_MARGIN_MAX] d, so that the
+#: classification at r^{n+1} can loop over them (in the dam break that move is under 0.007 d in nine
+#: steps of ten and under 0.066 d in every one; the margin adds 1-2 % of pairs to the kernels at r*)
+PAIRS_MARGIN_MOVES = 4.0
+PAIRS_MARGIN_MIN = 0.01
+PAIRS_MARGIN_MAX = 0.1
 #: fraction of the explicit-viscosity stability limit ``lambda / (2 D nu)`` used by stable_dt
 VISCOUS_SAFETY = 0.5
 #: the depth bound of stable_dt, ``dt sqrt(g (H + DEPTH_OFFSET d)) / d <= cfg.depth_courant`` (default
@@ -180,12 +187,14 @@ class PairsAtStar:
     ----------
     start, idx : the CSR of the pairs, in the order of the lists' ``wide``.
     dist : each pair's distance at ``r*`` (m).  w : its solver weight at ``re_n``.
+    reach : the distance at ``r*`` within which every pair is listed (m).
     """
 
     start: np.ndarray
     idx: np.ndarray
     dist: np.ndarray
     w: np.ndarray
+    reach: float
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -245,6 +254,8 @@ class MPSScheme:
         self._re_close = max(cfg.collision_dist if cfg.collision else 0.0, cfg.repulsion_dist) * cfg.d
         self._lists: NeighbourLists | None = None
         self._lap_cache = None
+        #: the farthest a particle moved from r* to r^{n+1} in the last step (m; :meth:`_pairs_margin`)
+        self._moved = 0.0
         #: ``2 D / (lambda n0)`` of the Laplacian
         self._lap_coef = 2.0 * DIM / (self.lam_lap * self.n0_lap)
         self._turb = None
@@ -389,9 +400,14 @@ class MPSScheme:
         with _clock(info, "correct"):
             self._correct(state, lists, pairs, system, p, p_solved, urows, u_star, r_star, dt, info)
         with _clock(info, "classify"):
-            lists = self._refresh_lists(lists, state.pos, state, info)
-            self._lists = lists
-            self._classify_end(state, lists.near, with_laplacian=self.cfg.nu > 0 and lists.shared)
+            kept = self._refresh_lists(lists, state.pos, state, info)
+            self._lists = kept
+            # every pair within max(re_n, re_lap) at r^{n+1} is among the pairs at r* while no particle has
+            # moved half their margin since r* (a sub-list of the lists' wide in its order: the same sums)
+            self._moved = float(ops.max_displacement(state.pos, r_star, np.ones(state.N, np.bool_)))
+            at_star = kept is lists and 2.0 * self._moved <= pairs.reach - self._re_max * (1.0 + 1e-9)
+            self._classify_end(state, (pairs.start, pairs.idx) if at_star else kept.near,
+                               with_laplacian=self.cfg.nu > 0 and kept.shared)
         info["correct"] += info["classify"]
         if not state.is_finite():
             raise DivergenceError(state.step, state.t, "NaN or infinite values appeared during the step")
@@ -447,10 +463,17 @@ class MPSScheme:
         branch that rarely mispredicts. The radius reaches ``g dt^2`` (and a rounding margin)
         farther, for the walls of the falling frame (:meth:`_pressure_system`).
         """
-        reach = self._re_max * (1.0 + 1e-9) + self.cfg.g * dt * dt
+        reach = self._re_max * (1.0 + 1e-9) + self.cfg.g * dt * dt + self._pairs_margin()
         start, idx, dist, w = restrict_with_weights(r_star, lists.wide[0], lists.wide[1], reach,
                                                     self.cfg.re_n * self.cfg.d, self.wk)
-        return PairsAtStar(start=start, idx=idx, dist=dist, w=w)
+        return PairsAtStar(start=start, idx=idx, dist=dist, w=w, reach=reach)
+
+    def _pairs_margin(self) -> float:
+        """How much farther than the kernels at ``r*`` need the pairs at ``r*`` reach (m): twice what
+        the particles may move from ``r*`` to ``r^{n+1}`` (PAIRS_MARGIN_MOVES times the last step's
+        farthest move, at least PAIRS_MARGIN_MIN d), so that the classification at ``r^{n+1}`` can
+        loop over them instead of the lists (:meth:`_step`)."""
+        return min(max(PAIRS_MARGIN_MOVES * self._moved, PAIRS_MARGIN_MIN * self.cfg.d), PAIRS_MARGIN_MAX * self.cfg.d)
 
     # ------------------------------------------------------------------ 2-3. explicit part and collisions
     def _explicit(self, state: ParticleState, lists: NeighbourLists, dt: float, info: dict):
