@@ -30,7 +30,8 @@ one method of :class:`MPSScheme`:
    ``r^{n+1} = r* - dt^2/rho <grad p>`` (gradient model ``gradient``,
    :data:`sim.kernels.operators.GRADIENTS`), then the pair repulsion below
    ``repulsion_dist d``;
-7. (:meth:`~MPSScheme._classify_end`) classification at ``r^{n+1}`` and the
+7. (:meth:`~MPSScheme._classify_end`) classification at ``r^{n+1}`` (over the
+   pairs at ``r*`` while they hold every pair within reach, else the lists) and the
    isolation bookkeeping, ``state.n``, ``state.p`` (walls: extrapolated from their fluid neighbours),
    ``state.label``, ``state.t += dt``, ``state.step += 1``.
 
