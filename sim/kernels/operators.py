@@ -107,8 +107,8 @@ def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, w
     in ``pos`` while its fluid stays at ``r*``).
 
     Without ``dist`` a row runs in three loops: its pairs within reach are
-    gathered into buffers (one set for each thread), their
-    square roots and weights taken in loops without a jump
+    gathered into buffers (a set for each of :data:`BUFFER_PARTS` shares of
+    the rows), their square roots and weights taken in loops without a jump
     (:func:`sim.kernels.weights.weights_into`), and the sums taken over the
     buffers in the row's order, a pair beyond a radius adding its weight 0
     (which leaves a sum as it was): the same bits as one loop over the
@@ -179,7 +179,7 @@ def density_pass(pos, kind, start, idx, re, wk, wk2, l0, rows, vel, u, re_lap, w
                     bdy[m] = dy
                     br[m] = r2
                     m += 1 if r2 <= out2 else 0
-                # 2. distances and weights, no branch
+                # 2. distances and weights, no jump
                 for q in range(m):
                     br[q] = np.sqrt(br[q])
                 weights_into(br, m, re, wk, bw)
