@@ -297,8 +297,11 @@ def test_freed_arrays_are_kept_for_the_next_ones_unless_the_user_tunes_malloc():
     every allocation faults its pages in again."""
     import subprocess
 
+    # without the malloc settings this process may carry (Dask's nanny sets MALLOC_TRIM_THRESHOLD_ here)
+    base = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_") and k != "GLIBC_TUNABLES"}
+
     def faults(**env):
-        out = subprocess.run([sys.executable, "-c", _FAULTS], env={**os.environ, **env}, check=True,
+        out = subprocess.run([sys.executable, "-c", _FAULTS], env={**base, **env}, check=True,
                              capture_output=True, text=True).stdout.split()
         return out[0] == "True", float(out[1])
 
