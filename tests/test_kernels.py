@@ -280,10 +280,10 @@ import sys
 import numpy as np
 import sim.kernels.conf as conf
 for _ in range(3):
-    np.ones(1 << 19)            # 4 MB, as the rooms of a neighbour list
+    np.ones(3 << 17)            # 3 MB, as the rooms of a neighbour list (under numpy's 4 MB for huge pages)
 f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 for _ in range(40):
-    a = np.ones(1 << 19)
+    a = np.ones(3 << 17)
     del a
 print(conf.MALLOC_TUNED, (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0) / 40)
 """
@@ -291,10 +291,11 @@ print(conf.MALLOC_TUNED, (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc")
 def test_freed_arrays_are_kept_for_the_next_ones_unless_the_user_tunes_malloc():
-    """Importing the kernels lets glibc keep freed memory: a 4 MB array allocated again after it was
-    freed takes no fresh pages (under 20 faults; 500 here without the setting); with the user's own
-    ``MALLOC_MMAP_THRESHOLD_`` (here glibc's 128 kB default, fixed) the setting is left alone and
-    every allocation faults its pages in again."""
+    """Importing the kernels lets glibc keep freed memory: a 3 MB array allocated again after it was
+    freed takes no fresh pages (under 20 faults); with the user's own ``MALLOC_MMAP_THRESHOLD_`` (here
+    glibc's 128 kB default, fixed) the setting is left alone and every allocation faults its 768
+    pages in again. (From 4 MB on, numpy asks for huge pages, and their few faults would hide the
+    difference.)"""
     import subprocess
 
     # without the malloc settings this process may carry (Dask's nanny sets MALLOC_TRIM_THRESHOLD_ here)
