@@ -197,6 +197,12 @@ class PairsAtStar:
     w: np.ndarray
     reach: float
 
+    def hold_within(self, radius: float, moved: float) -> bool:
+        """True when every pair within ``radius`` (and a rounding margin) at positions no particle has
+        left ``r*`` by more than ``moved`` is among these pairs (a sub-list of the lists' ``wide`` in
+        its order: a kernel sums the same pairs in the same order over them)."""
+        return 2.0 * moved <= self.reach - radius * (1.0 + 1e-9)
+
 
 @dataclass(frozen=True, kw_only=True)
 class PressureSystem:
@@ -406,7 +412,7 @@ class MPSScheme:
             # every pair within max(re_n, re_lap) at r^{n+1} is among the pairs at r* while no particle has
             # moved half their margin since r* (a sub-list of the lists' wide in its order: the same sums)
             self._moved = float(ops.max_displacement(state.pos, r_star, np.ones(state.N, np.bool_)))
-            at_star = kept is lists and 2.0 * self._moved <= pairs.reach - self._re_max * (1.0 + 1e-9)
+            at_star = kept is lists and pairs.hold_within(self._re_max, self._moved)
             self._classify_end(state, (pairs.start, pairs.idx) if at_star else kept.near,
                                with_laplacian=self.cfg.nu > 0 and kept.shared)
         info["correct"] += info["classify"]
@@ -472,9 +478,10 @@ class MPSScheme:
     def _pairs_margin(self) -> float:
         """How much farther than the kernels at ``r*`` need the pairs at ``r*`` reach (m): twice what
         the particles may move from ``r*`` to ``r^{n+1}`` (PAIRS_MARGIN_MOVES times the last step's
-        farthest move, at least PAIRS_MARGIN_MIN d), so that the classification at ``r^{n+1}`` can
-        loop over them instead of the lists (:meth:`_step`)."""
-        return min(max(PAIRS_MARGIN_MOVES * self._moved, PAIRS_MARGIN_MIN * self.cfg.d), PAIRS_MARGIN_MAX * self.cfg.d)
+        farthest move, within PAIRS_MARGIN_MIN and PAIRS_MARGIN_MAX d), so that the classification at
+        ``r^{n+1}`` can loop over them instead of the lists (:meth:`_step`)."""
+        d = self.cfg.d
+        return min(max(PAIRS_MARGIN_MOVES * self._moved, PAIRS_MARGIN_MIN * d), PAIRS_MARGIN_MAX * d)
 
     # ------------------------------------------------------------------ 2-3. explicit part and collisions
     def _explicit(self, state: ParticleState, lists: NeighbourLists, dt: float, info: dict):
@@ -626,7 +633,7 @@ class MPSScheme:
                 rep = lists.close
             else:
                 moved = ops.max_displacement(pos1, r_star, np.ones(state.N, np.bool_))
-                rep = near if 2.0 * moved <= self._re_max - reach else lists.near
+                rep = near if pairs.hold_within(reach, moved) else lists.near
             pos1, vel1, hits = ops.pair_repulsion(pos1, vel1, kind, rep[0], rep[1], reach, cfg.repulsion, dt,
                                                   fluid, True)
             info["repulsions"] = int(hits)
