@@ -82,12 +82,6 @@ def _scene_args(p: argparse.ArgumentParser) -> None:
                    metavar="LAYER", help=f"layers to draw, from {', '.join(LAYERS)} "
                    "(default: the look's, structure surface whitewater mist, or for --look paper and glassy "
                    "structure slab beads mist; none: background only)")
-    p.add_argument("--view", choices=VIEWS, default=None,
-                   help="named camera: jet (default: crest to landing), all, pool (the plunge pool; all without one)")
-    p.add_argument("--camera", type=Path, metavar="CAMERA.toml",
-                   help="camera from a TOML file: position, focal_point, view_up, view_angle")
-    p.add_argument("--background", choices=BACKGROUNDS, default="daylight",
-                   help="daylight (sky and grass) or checker (checkered ground and backdrop)")
     p.add_argument("--mist", type=Path, metavar="MIST.npz",
                    help="mist cloud file (default: RUN_DIR/mist.npz when it exists)")
     p.add_argument("--mist-fallback", action="store_true",
@@ -97,6 +91,17 @@ def _scene_args(p: argparse.ArgumentParser) -> None:
                    "across the span; paper: the paper's look, the outline extruded and beads on every "
                    "surface particle; glassy: the smoothed outline extruded, beads where it is broken "
                    "(mistviz.build.look)")
+
+
+def _view_args(p: argparse.ArgumentParser) -> None:
+    """What only a picture has: the camera and the background (export writes the scene
+    itself, so it takes none of these)."""
+    p.add_argument("--view", choices=VIEWS, default=None,
+                   help="named camera: jet (default: crest to landing), all, pool (the plunge pool; all without one)")
+    p.add_argument("--camera", type=Path, metavar="CAMERA.toml",
+                   help="camera from a TOML file: position, focal_point, view_up, view_angle")
+    p.add_argument("--background", choices=BACKGROUNDS, default="daylight",
+                   help="daylight (sky and grass) or checker (checkered ground and backdrop)")
 
 
 def _image_args(p: argparse.ArgumentParser, width: int, height: int) -> None:
@@ -115,12 +120,14 @@ def parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("render", help="render one frame of a run folder")
     _scene_args(r)
+    _view_args(r)
     r.add_argument("--frame", type=_frame, default="last", help="frame number or 'last'")
     r.add_argument("--out", type=Path, required=True, metavar="IMAGE.png")
     _image_args(r, 1280, 720)
 
     a = sub.add_parser("animate", help="render every frame of a run folder into a movie")
     _scene_args(a)
+    _view_args(a)
     a.add_argument("--out", type=Path, required=True, metavar="MOVIE.mp4")
     a.add_argument("--every", type=int, default=1, metavar="K", help="use every K-th frame")
     a.add_argument("--fps", type=_positive, default=25.0)
@@ -141,6 +148,7 @@ def parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("show", help="interactive raster preview of one frame")
     _scene_args(s)
+    _view_args(s)
     s.add_argument("--frame", type=_frame, default="last")
     return ap
 
@@ -160,7 +168,7 @@ def _check_run_dir(run_dir: str) -> Path:
 def _scene_kw(args) -> dict:
     from .build import look, look_config
 
-    kw = {**look(args.look), "layers": look_config(args.look).layers, "background": args.background}
+    kw = {**look(args.look), "layers": look_config(args.look).layers}
     if args.layers is not None:
         kw["layers"] = tuple(args.layers)
     if args.mist_fallback:
@@ -170,7 +178,9 @@ def _scene_kw(args) -> dict:
             raise UserError(f"Mist file '{args.mist}' does not exist; write it with "
                             f"'falling-water mist --out DIR' or leave out --mist.")
         kw["mist"] = args.mist
-    kw.update(_camera_kw(args))
+    if hasattr(args, "view"):  # render, animate, show: a picture
+        kw["background"] = args.background
+        kw.update(_camera_kw(args))
     return kw
 
 

@@ -71,3 +71,14 @@ def test_export_of_the_paper_look_carries_the_slab(run_dir, tmp_path):
     folder = out / "frame_00003"
     assert (folder / "slab.ply").is_file() and (folder / "slab.vtp").is_file()
     assert (folder / "beads.ply").is_file() and not (folder / "surface.ply").exists()
+
+
+@pytest.mark.parametrize("flag", [["--view", "all"], ["--background", "checker"], ["--camera", "c.toml"]])
+def test_export_takes_no_picture_options(flag, tmp_path, capsys):
+    """The camera and the background shape a picture, not the exported scene: export refuses
+    them (exit 2, the usage line) instead of taking them and changing nothing."""
+    with pytest.raises(SystemExit) as e:
+        main(["export", str(tmp_path), "--out", str(tmp_path / "x")] + flag)
+    assert e.value.code == 2
+    assert f"Unrecognized arguments: {flag[0]}" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
