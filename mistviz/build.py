@@ -262,7 +262,7 @@ class SceneConfig:
 
 
 def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=None, d: float | None = None,
-                clouds: dict | None = None, **options) -> Scene:
+                clouds: dict | None = None, nappe=None, **options) -> Scene:
     """Build the scene of one snapshot (layers and defaults in the module docstring).
 
     Parameters
@@ -278,6 +278,10 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
         ``{"id", "age", "weight", "birth", "pos"}`` (:func:`run_clouds`, which keeps
         a cloud through a brief rejoin); None: the isolated particles of the
         snapshot at their ``iso_age``.
+    nappe : the nappe model of the run (``nappe.json`` path, a run folder holding one, or its
+        :func:`sim.io.read_nappe_json` dict) for the ``whitewater`` layer's void fraction
+        (:func:`mistviz.geometry.whitewater.nappe_void_fraction`); None: the estimate of
+        :func:`mistviz.geometry.whitewater.void_fraction`, and ``Scene.notes`` says so.
     options : fields of :class:`SceneConfig` to change (``layers=...``,
         ``view="all"``, ...).
 
@@ -301,6 +305,12 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
     iso = fluid & (label == ISOLATED)
 
     meshes, spheres, volumes = [], [], []
+    notes: list[tuple[str, str]] = []
+    nappe_data = None
+    if nappe is not None and "whitewater" in layers:
+        from sim.io import read_nappe_json
+
+        nappe_data = nappe if isinstance(nappe, dict) else read_nappe_json(nappe)
     box = [pos[fluid] if fluid.any() else pos]
     bodies, whole, frags, spans, members, trans, centres = [], [], [], [], [], [], []
     broken = np.zeros(len(pos), dtype=bool)
@@ -374,8 +384,13 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
         if "whitewater" in layers:
             from .geometry import whitewater as gww
 
-            c = gww.void_fraction(wvel, label[water] == SURFACE, gsurf.fragment_mask(wpos, d, sprm), d,
-                                  sprm.turbulence())
+            if nappe_data is not None:
+                c = gww.nappe_void_fraction(wpos, nappe_data, d)
+                notes.append(("whitewater", "void fraction from nappe.json"))
+            else:
+                c = gww.void_fraction(wvel, label[water] == SURFACE, gsurf.fragment_mask(wpos, d, sprm), d,
+                                      sprm.turbulence())
+                notes.append(("whitewater", "void fraction estimated: no nappe.json"))
             P, c3 = gsurf.span_particles(wpos, wvel, wid, d, depth, sprm, seed, values=c)
         else:
             P = gsurf.span_particles(wpos, wvel, wid, d, depth, sprm, seed)
@@ -506,7 +521,7 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
     bg = _background(background, ground, d, lo, hi)
     return Scene(camera=cam, meshes=tuple(meshes), spheres=tuple(spheres), volumes=tuple(volumes),
                  lights=_lights(cam), background=bg, bounds=tuple(float(v) for v in np.ravel([lo, hi], "F")),
-                 d=d, t=float(data.get("t", 0.0)), layers=layers)
+                 d=d, t=float(data.get("t", 0.0)), layers=layers, notes=tuple(notes))
 
 
 #: the named views of :func:`view_camera`
@@ -720,8 +735,8 @@ def scene_for_run(run_dir, frame="last", **kw) -> Scene:
     run_dir : a run folder (``frame_NNNNN.npz`` files, see :mod:`sim.io`).
     frame : ``"last"`` or a frame index (negative counts from the end).
     **kw : passed to :func:`build_scene`; ``mist`` defaults to
-        ``run_dir/mist.npz`` and ``walls`` to ``run_dir/walls.json`` when
-        those files exist.
+        ``run_dir/mist.npz``, ``walls`` to ``run_dir/walls.json`` and
+        ``nappe`` to ``run_dir/nappe.json`` when those files exist.
     """
     from sim.io import list_frames
 
@@ -744,6 +759,11 @@ def scene_for_run(run_dir, frame="last", **kw) -> Scene:
     if "mist" not in kw:
         m = run_dir / "mist.npz"
         kw["mist"] = m if m.is_file() else None
+    if "nappe" not in kw:
+        from sim.io import NAPPE_FILE
+
+        n = run_dir / NAPPE_FILE
+        kw["nappe"] = n if n.is_file() else None
     if "walls" not in kw:
         from sim.io import WALLS_FILE
 

@@ -215,7 +215,7 @@ def cmd_render(args) -> int:
     t2 = time.perf_counter()
     folder = kept_scene_folder(mod, out)
     extra = f", scene folder {folder}/" if folder is not None else ""
-    drawn = ", ".join(scene.layer_names()) or "background only"
+    drawn = scene.layer_summary()
     print(f"wrote {out} ({args.width}x{args.height}, {args.backend} {args.quality}, t = "
           f"{scene.t:.4g} s, layers: {drawn}{extra}) in {t2 - t0:.1f} s "
           f"(scene {t1 - t0:.1f} s, render {t2 - t1:.1f} s)")

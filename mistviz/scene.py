@@ -210,9 +210,18 @@ class Scene:
     d: float = 0.01
     t: float = 0.0
     layers: tuple[str, ...] = LAYERS
+    #: (layer, note) pairs: where a layer's data came from (the whitewater's void fraction: the
+    #: run's nappe model, or the estimate without one)
+    notes: tuple[tuple[str, str], ...] = ()
 
     def layer_names(self) -> list[str]:
         return [m.name for m in self.meshes] + [s.name for s in self.spheres] + [v.name for v in self.volumes]
+
+    def layer_summary(self) -> str:
+        """The drawn layers, each with its notes in brackets (``"surface, whitewater (void fraction
+        from nappe.json)"``); "background only" when none is drawn."""
+        notes = dict(self.notes)
+        return ", ".join(f"{n} ({notes[n]})" if n in notes else n for n in self.layer_names()) or "background only"
 
 
 class _CallableModule(types.ModuleType):

@@ -9,8 +9,12 @@ water jets in the atmosphere and in plunge pools", Proc. ICE Part 2, 83,
 colour, so the aerated water is white, and the more air the whiter.
 
 The input is one number per water particle, its void fraction ``C`` (the
-air in its own volume ``d^3``); :func:`void_fraction` gives it from
-Ervine and Falvey's spread until a model of the nappe's aeration does:
+air in its own volume ``d^3``, counted as 2 mm bubbles). Where the run holds
+the nappe model (``nappe.json``, :mod:`sim.nappe`) it comes from the model's
+void-fraction profiles (:func:`nappe_void_fraction`, "From the nappe model"
+below); only without one does :func:`void_fraction` estimate it from Ervine
+and Falvey's spread (the scene's ``notes`` and the render command's
+``layers:`` line say which):
 
 * a surface particle of the intact sheet holds the mixing layer of its
   face, ``delta = spread * Tu * X`` thick (``spread`` = 0.38, ``X`` the
@@ -41,6 +45,66 @@ d_b`` across it: none down to 0.35 m along a jet of Tu = 1.5 % (clear),
 1 at 0.6 m (a white veil), and a broken jet a faint veil, 0.15 per
 centimetre of its water. The points are splatted with a kernel of one
 particle diameter (:data:`KERNEL`; cloud-in-cell drew the lattice as stripes).
+
+From the nappe model (:func:`nappe_void_fraction`)
+--------------------------------------------------
+``nappe.json`` holds, at stations every ``d`` of arc length along the
+time-mean nappe from the crest edge, the profile of the void fraction across
+the jet: ``C = 0`` in the non-aerated core ``|n| < b_core / 2`` and ``C = (1 +
+erf((|n| - y50) / w)) / 2`` outside it (Carrillo, Ortega, Castillo and Garcia
+2021, "Air-water properties in rectangular free-falling jets", Water 13,
+1593; the face spread of Ervine and Falvey 1987 sets its outer edge, the
+breakup length of Castillo, Carrillo and Blazquez 2015, J. Hydraul. Res. 53,
+101-118, where the core ends; :mod:`sim.nappe`). Each water particle of a
+frame takes:
+
+* *its station*: the nearest station point; a particle upstream of the
+  first station (the crest, the tank) or farther across the jet than its
+  outer edge ``B_g / 2 + xi`` and 3 d is not on the nappe (``C = 0``).
+  Beyond the last station a particle takes the last one's profile; past the
+  breakup length the stations have no core (``b_core = 0``), the jet a mass
+  of drops and air whose every particle is aerated.
+* *its depth from the face*: in each group of stations ``GROUP_D`` (3) d
+  along the jet the frame's own sheet runs from its lower face (the least
+  offset across the nappe, less ``d / 2``) to its upper face; a particle at
+  depth ``n`` holds the slice ``[n - d/2, n + d/2]`` of it, as a share
+  ``[f0, f1]`` of the whole. The share is mapped onto the model's water:
+  the water ``W(u) = int_0^u (1 - C) dn`` from the centreline (both faces:
+  ``2 W(inf)``, the model's ``B_g`` times its ``water_ratio``), so a
+  particle stands for the same share of the model's water as of the frame's
+  (the air goes with the water; the resolved sheet, 1 to 4 particles thick,
+  is not the model's 1.4 to 3.9 cm, and a particle's position across it
+  says only how deep in the water it lies).
+* *its void fraction*: the bubbles of its slice per unit water, ``C_p =
+  int_slice phi C (1 - C) dn / int_slice (1 - C) dn`` (at most 1), so that
+  across the jet ``sum C_p d^3`` is the model's air. ``C (1 - C)`` is the
+  interfacial area of the mixture over that of bubbles at ``C``: the
+  bubble count rate of air-water flows follows ``F / F_max = 4 C (1 - C)``
+  (Toombes and Chanson 2008, "Interfacial aeration and bubble count rate
+  distributions in a supercritical flow past a backward-facing step", Int.
+  J. Multiphase Flow 34, 427-436) and the interfacial area ``a = 4 F / V``
+  (Chanson 1997), bubbles where the air is little, drops of the same size
+  where the water is (the spray beyond the ``C = 0.9`` edge, which the
+  outermost particle carries); ``C / (1 - C)``, the air per water, would
+  make the spray region's nearly dry air an opaque wall. ``phi =
+  max(a_top - d_b, 0) / a_top`` (:func:`onset`): the part of a face's
+  aerated layer ``a_top`` thinner than one bubble is a rough surface (drawn
+  by the surface), not a bubbly mixture (the onset of aeration needs the
+  disturbance to exceed the bubble size, as in the estimate above).
+
+A 3D copy of a particle across the span (:func:`mistviz.geometry.surface.span_particles`)
+takes its particle's value: the disturbance moves a section of the sheet as
+a whole (its correlation length, 8 d, is more than the sheet's thickness),
+so a copy's depth from the face is its particle's; a drop of a fragment
+takes the mean of its ligament's.
+
+Across the jet the optical depth is then ``1.5 Q_ext / d_b 2 phi int_0^inf C
+(1 - C) dn`` (:func:`nappe_optical_depth`): at the quick preset (Tu = 1.5 %,
+Tu_i = 0.93 %, breakup at 2 m of fall, beyond its 0.56 m) none down to
+0.17 m of fall (clear), 0.2 at 0.2 m, 1.1 at 0.37 m (a white veil) and 1.9
+at 0.56 m, the foot of the jet, seen face on (obliquely, more); at Tu_i = 1
+% the synthetic jet of ``tests/test_whitewater.py`` has 0.3, 0.9, 1.9 and
+3.1 at 0.2, 0.3, 0.5 and 0.8 m.
 """
 
 from __future__ import annotations
@@ -89,3 +153,130 @@ def whitewater_points(points3: np.ndarray, c3: np.ndarray, d: float, *, bubble_d
     c3 = np.asarray(c3, dtype=np.float64).reshape(-1)
     keep = c3 >= min_c
     return np.asarray(points3, dtype=np.float64)[keep], bubbles_per_point(c3[keep], d, bubble_d)
+
+
+# --------------------------------------------------------------------------- from the nappe model
+#: stations grouped along the jet for the depth from the face, in particle diameters of arc length
+GROUP_D = 3.0
+#: points of each station's profile table across one face
+PROFILE_POINTS = 400
+
+
+def interfacial_air(c) -> np.ndarray:
+    """``C (1 - C)``: the interfacial area of an air-water mixture of void fraction ``C`` over that of
+    bubbles of the same size at ``C`` (``a = 6 C (1 - C) / d_b``, the parabolic law of the bubble
+    count rate ``F / F_max = 4 C (1 - C)`` with ``a = 4 F / V``: Toombes and Chanson 2008, Chanson
+    1997): bubbles where ``C`` is small, drops of the same size where it is near 1."""
+    c = np.asarray(c, dtype=np.float64)
+    return c * (1.0 - c)
+
+
+def onset(a, bubble_d: float = BUBBLE_D) -> np.ndarray:
+    """The share ``max(a - d_b, 0) / a`` of an aerated layer ``a`` (m) thick that holds bubbles: the
+    part of the layer thinner than one bubble is a rough surface (drawn by the surface), not a
+    bubbly mixture (the onset of aeration needs the disturbance to exceed the bubble size)."""
+    a = np.asarray(a, dtype=np.float64)
+    return np.where(a > bubble_d, (a - bubble_d) / np.maximum(a, 1e-300), 0.0)
+
+
+def _profile_tables(st: dict, k: int, n_pts: int = PROFILE_POINTS, bubble_d: float = BUBBLE_D):
+    """``(W, I)`` of station ``k`` on a grid of the distance ``u`` from the centreline out to where
+    ``C`` = 1: the water ``W(u) = int_0^u (1 - C)`` and the interfacial air ``I(u) = phi int_0^u C (1 -
+    C)`` of one face (m), ``C`` the model's profile (:func:`sim.nappe.void_fraction`), ``phi`` the
+    :func:`onset` share of its aerated layer ``a_top``."""
+    from sim.nappe import void_fraction as nappe_c
+
+    b_core, y50, w, B_g = (float(st[key][k]) for key in ("b_core", "y50", "w", "B_g"))
+    if not (w > 0.0 and np.isfinite(w)):
+        half = 0.5 * B_g if np.isfinite(B_g) else 0.0
+        return np.array([0.0, half]), np.array([0.0, 0.0])
+    u = np.linspace(0.0, max(y50 + 6.0 * w, 0.5 * b_core), n_pts)
+    c = nappe_c(u, b_core, y50, w)
+    du = np.diff(u)
+    mid = 0.5 * (c[1:] + c[:-1])
+    W = np.concatenate([[0.0], np.cumsum((1.0 - mid) * du)])
+    i_mid = 0.5 * (interfacial_air(c[1:]) + interfacial_air(c[:-1]))
+    I = np.concatenate([[0.0], np.cumsum(i_mid * du)]) * float(onset(st["a_top"][k], bubble_d))
+    return W, I
+
+
+def nappe_stations(nappe: dict) -> dict:
+    """The station table of a ``nappe.json`` object (:func:`sim.io.read_nappe_json`) as float arrays,
+    with the rows whose position or profile is not finite left out."""
+    st = {k: np.asarray(v, dtype=np.float64).reshape(-1) for k, v in nappe["stations"].items()}
+    ok = np.ones(len(st["s"]), dtype=bool)
+    for k in ("x", "y", "tx", "ty", "s", "h", "B_g", "b_core", "y50", "w"):
+        ok &= np.isfinite(st[k])
+    return {k: v[ok] for k, v in st.items()}
+
+
+def nappe_void_fraction(pos: np.ndarray, nappe: dict, d: float, *, group_d: float = GROUP_D,
+                        bubble_d: float = BUBBLE_D, with_station: bool = False):
+    """(N,) the bubble-equivalent void fraction of each water particle ``pos`` (N, 2) from the nappe
+    model's void-fraction profiles (module docstring, "From the nappe model").
+
+    ``with_station``: also the (N,) station index of each particle (-1: not on the nappe).
+    """
+    pos = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
+    n = len(pos)
+    out = np.zeros(n)
+    k_of = np.full(n, -1, dtype=np.int64)
+    st = nappe_stations(nappe)
+    K = len(st["s"])
+    if n == 0 or K == 0:
+        return (out, k_of) if with_station else out
+    from scipy.spatial import cKDTree
+
+    X = np.column_stack([st["x"], st["y"]])
+    t = np.column_stack([st["tx"], st["ty"]])
+    t /= np.maximum(np.hypot(t[:, 0], t[:, 1]), 1e-300)[:, None]
+    nrm = np.column_stack([-t[:, 1], t[:, 0]])
+    _, k = cKDTree(X).query(pos)
+    rel = pos - X[k]
+    along = (rel * t[k]).sum(1)
+    across = (rel * nrm[k]).sum(1)
+    # on the nappe: not upstream of its first station (the crest, the tank), and within the jet's
+    # reach across it (the outer edges y90 and a few particles for the resolved sheet's wander)
+    reach = 0.5 * st["B_g"][k] + np.maximum(st["xi"][k], 0.0) + 3.0 * d
+    on = ~((k == 0) & (along < 0.0)) & (np.abs(across) <= reach)
+    ds = float(np.median(np.diff(st["s"]))) if K > 1 else d
+    G = max(1, int(round(group_d * d / max(ds, 1e-12))))
+    tables = [_profile_tables(st, j, bubble_d=bubble_d) for j in range(K)]
+    grp = k // G
+    idx = np.flatnonzero(on)
+    # the depth from the face: within each group of stations the frame's own sheet runs from its
+    # lower face (the least offset across, less d/2) to its upper face; a particle holds the slice
+    # of the group's water from its depth - d/2 to its depth + d/2, as a share of the whole
+    order = idx
+    g_on = grp[idx]
+    ug, gi = np.unique(g_on, return_inverse=True)
+    lo = np.full(len(ug), np.inf)
+    hi = np.full(len(ug), -np.inf)
+    np.minimum.at(lo, gi, across[idx])
+    np.maximum.at(hi, gi, across[idx])
+    lo, hi = lo[gi] - 0.5 * d, hi[gi] + 0.5 * d
+    f0 = np.clip((across[idx] - 0.5 * d - lo) / (hi - lo), 0.0, 1.0)
+    f1 = np.clip((across[idx] + 0.5 * d - lo) / (hi - lo), 0.0, 1.0)
+    for j in np.unique(k[order]):
+        sel = k[order] == j
+        W, I = tables[j]
+        Wt = float(W[-1])
+        if Wt <= 0.0:
+            continue
+        w0, w1 = (2.0 * f0[sel] - 1.0) * Wt, (2.0 * f1[sel] - 1.0) * Wt
+
+        def J(w):
+            return np.sign(w) * np.interp(np.abs(w), W, I)
+
+        out[order[sel]] = np.clip((J(w1) - J(w0)) / np.maximum(w1 - w0, 1e-300), 0.0, 1.0)
+    k_of[on] = k[on]
+    return (out, k_of) if with_station else out
+
+
+def nappe_optical_depth(nappe: dict, bubble_d: float = BUBBLE_D) -> np.ndarray:
+    """(K,) the optical depth across the whole jet at each station, normal to it, of the model's
+    void fraction drawn as this module draws it: ``1.5 Q_ext / d_b * 2 phi int_0^inf C (1 - C) dn``
+    (``phi``: :func:`onset`)."""
+    st = nappe_stations(nappe)
+    I = np.array([_profile_tables(st, j, bubble_d=bubble_d)[1][-1] for j in range(len(st["s"]))])
+    return 1.5 * Q_EXT / bubble_d * 2.0 * I
