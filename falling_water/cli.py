@@ -15,7 +15,7 @@ from pathlib import Path
 
 SIM = ("run", "params", "preview", "mist", "sweep", "sweep-plot")
 VIZ = ("render", "animate", "show", "export")
-COMMANDS = SIM + ("breakup",) + VIZ + ("demo", "examples", "warmup")
+COMMANDS = SIM + ("breakup", "nappe") + VIZ + ("demo", "examples", "warmup")
 
 #: what each command does, in one line (``falling-water --help``)
 HELP = {
@@ -26,6 +26,7 @@ HELP = {
     "sweep": "run a grid of parameters, one run folder a point, serially or on Dask",
     "sweep-plot": "draw a column of a sweep's summary against a parameter",
     "breakup": "find the breakup point of a falling jet again (breakup.json)",
+    "nappe": "the sub-particle nappe model of a run: spread, core, air, drops (nappe.json)",
     "render": "draw a still of a run frame (raster or POV-Ray)",
     "animate": "draw a movie of a run from one camera, resumable",
     "show": "open an interactive window on a run frame (needs a display)",
@@ -163,6 +164,10 @@ def main(argv: list[str] | None = None) -> int:
         from sim.breakup import main as breakup_main
 
         return breakup_main(rest)
+    if cmd == "nappe":
+        from sim.nappe import main as nappe_main
+
+        return nappe_main(rest)
     if cmd in VIZ:
         from mistviz.cli import main as viz_main
 

@@ -685,7 +685,7 @@ def read_nappe_json(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if path.is_dir() or path.suffix != ".json":
         path = path / NAPPE_FILE
-    fix = f"write it anew (python -m sim.nappe {path.parent})"
+    fix = f"write it anew (falling-water nappe {path.parent})"
     if not path.is_file():
         raise UserError(f"'{path}' does not exist; {fix}.")
     try:

@@ -560,11 +560,11 @@ def breakup_fields(nappe: dict) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m sim.nappe RUN_DIR [--t0 T0] [--t1 T1] [--tu TU]``: write ``RUN_DIR/nappe.json``
+    """``falling-water nappe RUN_DIR [--t0 T0] [--t1 T1] [--tu TU]``: write ``RUN_DIR/nappe.json``
     (and put its breakup point into ``RUN_DIR/breakup.json`` where there is one)."""
     from .errors import OneLineParser, run_command
 
-    ap = OneLineParser(prog="python -m sim.nappe", description=main.__doc__)
+    ap = OneLineParser(prog="falling-water nappe", description=main.__doc__)
     ap.add_argument("run_dir")
     ap.add_argument("--t0", type=float, help="start of the averaging window (s; default half the run)")
     ap.add_argument("--t1", type=float, help="end of the averaging window (s; default the last frame)")

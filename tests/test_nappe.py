@@ -258,14 +258,14 @@ def test_tu_separates_the_breakup_length_beyond_the_seed_spread(tmp_path):
 
 
 def test_cli_writes_nappe_json_and_refuses_a_folder_without_a_crest_edge(tmp_path, capsys):
-    from sim.nappe import main
+    from falling_water.cli import main
 
     _sheet_frames(tmp_path, 0.03)
-    assert main([str(tmp_path), "--t0", "0", "--t1", "0.2"]) == 0
+    assert main(["nappe", str(tmp_path), "--t0", "0", "--t1", "0.2"]) == 0
     assert (tmp_path / io.NAPPE_FILE).is_file()
     assert "breakup length" in capsys.readouterr().out
     (tmp_path / "run.toml").write_text(to_toml({"Tu": 0.03}))
-    assert main([str(tmp_path)]) == 2
+    assert main(["nappe", str(tmp_path)]) == 2
     assert "crest edge" in capsys.readouterr().err
 
 
