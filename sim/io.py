@@ -798,6 +798,34 @@ def read_log(run_dir: str | Path) -> list[dict[str, Any]]:
     return rows
 
 
+@contextmanager
+def run_folder_lock(out: str | Path):
+    """Hold an exclusive lock on the run folder ``out`` while a run writes it.
+
+    Two runs started into one folder would both write frames and log rows (22
+    rows for 11 frames); the second is refused in one sentence instead. The
+    lock is ``flock`` on the folder itself (no lock file to go stale), so a
+    run killed in any way lets go of it with its process, as git's and
+    SQLite's locks do. Where ``fcntl`` does not exist (not POSIX) runs are
+    not locked.
+    """
+    try:
+        import fcntl
+    except ImportError:     # pragma: no cover - not POSIX
+        yield
+        return
+    fd = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise UserError(f"Another run is writing '{out}' now; wait for it to end, or give this run "
+                            f"another --out folder.") from None
+        yield
+    finally:
+        os.close(fd)
+
+
 def prepare_run_dir(out: str | Path, *, resume: bool = False) -> Path:
     """Create (or check) a run folder that can be written to.
 

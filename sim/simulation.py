@@ -179,149 +179,169 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
     with particle_budget(cfg.max_particles):
         setup = mod.build(cfg)
     out = io.prepare_run_dir(out, resume=resume)
-    if before_start is not None:
-        before_start()
-    from .version import stamp
+    with io.run_folder_lock(out):    # one run at a time writes a folder
+        out = io.prepare_run_dir(out, resume=resume)   # again: another run may have ended in it meanwhile
+        if before_start is not None:
+            before_start()
+        from .version import stamp
 
-    params = {"case": case, **cfg.to_dict(), **{f"info_toolkit_{k}": v for k, v in stamp().items()},
-              **{f"info_{k}": v for k, v in setup.info.items()
-                                                 if isinstance(v, (int, float, str, bool))}}
-    chash = io.config_hash(cfg.to_dict())
-    ck = out / CHECKPOINT
-    if resume and not ck.is_file():
-        resume = False      # killed before its first checkpoint: start over, the same run
-        for f in io.list_frames(out):
-            f.unlink()
-            f.with_suffix(".vtu").unlink(missing_ok=True)
-        for name in ("series.pvd", "log.jsonl"):
-            (out / name).unlink(missing_ok=True)
-
-    if resume:
-        # check everything before changing anything
-        log = io.read_log(out)
-        n_frames = len(io.list_frames(out))
-        state, next_frame = io.read_checkpoint(ck, case=case, config_hash=chash,
-                                               n_frames=n_frames, frame_times=[r.get("t") for r in log])
-        kept_times = io.frame_times(io.list_frames(out)[:next_frame])    # the frames kept must be whole
-        if len(log) < next_frame:
-            raise UserError(f"'{out}/log.jsonl' has {len(log)} rows for the {next_frame} frames the "
-                            f"checkpoint continues from, so it is damaged; start a new run in an empty folder.")
-        io.clean_temporaries(out)
-        for f in io.list_frames(out)[next_frame:]:
-            f.unlink()
-        for f in out.glob("frame_*.vtu"):        # also a VTU whose frame was never written
-            if f.stem[6:].isdigit() and int(f.stem[6:]) >= next_frame:
+        params = {"case": case, **cfg.to_dict(), **{f"info_toolkit_{k}": v for k, v in stamp().items()},
+                  **{f"info_{k}": v for k, v in setup.info.items()
+                                                     if isinstance(v, (int, float, str, bool))}}
+        chash = io.config_hash(cfg.to_dict())
+        ck = out / CHECKPOINT
+        if resume and not ck.is_file():
+            resume = False      # killed before its first checkpoint: start over, the same run
+            for f in io.list_frames(out):
                 f.unlink()
-        writer = io.RunWriter(out, params, vtu=vtu, start_index=next_frame, kept_times=kept_times)
-        if setup.history is not None:
-            setup.history(log[:next_frame])
-    else:
-        io.clean_temporaries(out)
-        state = setup.state
-        writer = io.RunWriter(out, params, vtu=vtu)
-        next_frame = 0
-    if setup.walls and not (resume and (out / io.WALLS_FILE).is_file()):
-        io.write_walls(out / io.WALLS_FILE, setup.walls, outflow_y=setup.domain[2])
+                f.with_suffix(".vtu").unlink(missing_ok=True)
+            for name in ("series.pvd", "log.jsonl"):
+                (out / name).unlink(missing_ok=True)
 
-    scheme = MPSScheme(cfg, state)     # classifies the state: the first frame is complete
+        if resume:
+            # check everything before changing anything
+            log = io.read_log(out)
+            n_frames = len(io.list_frames(out))
+            state, next_frame = io.read_checkpoint(ck, case=case, config_hash=chash,
+                                                   n_frames=n_frames, frame_times=[r.get("t") for r in log])
+            kept_times = io.frame_times(io.list_frames(out)[:next_frame])    # the frames kept must be whole
+            _check_resumable(out, params, state.t, cfg.t_end)
+            if len(log) < next_frame:
+                raise UserError(f"'{out}/log.jsonl' has {len(log)} rows for the {next_frame} frames the "
+                                f"checkpoint continues from, so it is damaged; start a new run in an empty folder.")
+            io.clean_temporaries(out)
+            for f in io.list_frames(out)[next_frame:]:
+                f.unlink()
+            for f in out.glob("frame_*.vtu"):        # also a VTU whose frame was never written
+                if f.stem[6:].isdigit() and int(f.stem[6:]) >= next_frame:
+                    f.unlink()
+            writer = io.RunWriter(out, params, vtu=vtu, start_index=next_frame, kept_times=kept_times)
+            if setup.history is not None:
+                setup.history(log[:next_frame])
+        else:
+            io.clean_temporaries(out)
+            state = setup.state
+            writer = io.RunWriter(out, params, vtu=vtu)
+            next_frame = 0
+        if setup.walls and not (resume and (out / io.WALLS_FILE).is_file()):
+            io.write_walls(out / io.WALLS_FILE, setup.walls, outflow_y=setup.domain[2])
 
-    wall0 = time.perf_counter()
-    out_dt = cfg.output_dt
-    t_end = cfg.t_end
-    steps_here = 0
-    ppe_iters = 0
-    stats = {"neighbours": 0.0, "explicit": 0.0, "assemble": 0.0, "solve": 0.0}
+        scheme = MPSScheme(cfg, state)     # classifies the state: the first frame is complete
 
-    def log_row(dt_last: float) -> dict:
-        row = {"dt": dt_last, "wall_s": round(time.perf_counter() - wall0, 4),
-               "ppe_iters": ppe_iters, "steps_since_output": steps_since}
-        if setup.diagnostics is not None:
-            row.update(setup.diagnostics(state))
-        return row
+        wall0 = time.perf_counter()
+        out_dt = cfg.output_dt
+        t_end = cfg.t_end
+        steps_here = 0
+        ppe_iters = 0
+        stats = {"neighbours": 0.0, "explicit": 0.0, "assemble": 0.0, "solve": 0.0}
 
-    steps_since = 0
-    frames = writer.index      # frames written or handed to the output thread
-    output = _OutputThread()
+        def log_row(dt_last: float) -> dict:
+            row = {"dt": dt_last, "wall_s": round(time.perf_counter() - wall0, 4),
+                   "ppe_iters": ppe_iters, "steps_since_output": steps_since}
+            if setup.diagnostics is not None:
+                row.update(setup.diagnostics(state))
+            return row
 
-    def write_output(dt_last: float) -> None:
-        """The frame and the checkpoint of the state, written on the output thread from a copy."""
-        nonlocal frames
-        frames += 1
-        output.submit(_write_frame_and_checkpoint, writer, state.copy(), log_row(dt_last),
-                      out / CHECKPOINT, frames, case, chash)
+        steps_since = 0
+        frames = writer.index      # frames written or handed to the output thread
+        output = _OutputThread()
 
-    if not resume:
-        write_output(0.0)
-    t_next = frames * out_dt if resume else out_dt
+        def write_output(dt_last: float) -> None:
+            """The frame and the checkpoint of the state, written on the output thread from a copy."""
+            nonlocal frames
+            frames += 1
+            output.submit(_write_frame_and_checkpoint, writer, state.copy(), log_row(dt_last),
+                          out / CHECKPOINT, frames, case, chash)
 
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        # counts in whole microseconds (shown in s): float increments would overshoot the total
-        bar = tqdm(total=_us(t_end), initial=_us(state.t), unit="s", unit_scale=1e-6,
-                   desc=f"{case}", mininterval=0.5 if sys.stderr.isatty() else 30.0,
-                   bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
-    dt = 0.0
-    before = None
-    t_checkpoint = state.t
-    stop = _StopRequest()
-    try:
-        stop.install()
-        while state.t < t_end - 1e-12 * max(1.0, t_end):
-            if stop.signum:
-                raise Interrupted(stop.signum, state.t, t_checkpoint)
-            if max_steps is not None and steps_here >= max_steps:
-                break
-            t_target = min(t_next, t_end)
-            h = scheme.stable_dt(state)
-            dt = step_toward(h, t_target - state.t)
-            if not dt > 0 or not np.isfinite(dt):
-                raise DivergenceError(state.step, state.t, f"the time step became {dt!r}")
-            before = state.copy(into=before)     # the arrays of the last step's copy, when they fit
-            try:
-                info = scheme.step(state, dt, stable=h)
-            except DivergenceError:
-                io.write_snapshot(out / LAST_GOOD, before)
-                raise
-            if callback is not None:
-                callback(state)
-            bad = _first_bad_field(state)
-            if bad is not None:
-                io.write_snapshot(out / LAST_GOOD, before)
-                raise DivergenceError(state.step, state.t,
-                                      f"the particle {bad} field holds NaN or infinite values "
-                                      f"(last good state kept in {out / LAST_GOOD})")
-            state = _remove_outside(state, setup.domain, setup.sink)
-            if setup.step_hook is not None:
-                state = setup.step_hook(state, before.t)
-            steps_here += 1
-            steps_since += 1
-            ppe_iters = int(info.get("ppe_iters", 0))
-            for k in stats:
-                stats[k] += float(info.get(k, 0.0))
-            if abs(state.t - t_target) <= 1e-9 * max(1.0, t_target):
-                state.t = t_target  # land exactly on the output time
-                write_output(dt)
-                t_checkpoint = state.t     # on disk before the run ends or stops (output.close)
-                scheme.forget_neighbours()   # a resumed run starts from here with no lists either
-                steps_since = 0
-                t_next = frames * out_dt
-            if bar is not None:
-                bar.update(_us(min(state.t, t_end)) - bar.n)   # redrawn at most every mininterval
-    finally:
+        if not resume:
+            write_output(0.0)
+        t_next = frames * out_dt if resume else out_dt
+
+        bar = None
+        if progress:
+            from tqdm import tqdm
+            # counts in whole microseconds (shown in s): float increments would overshoot the total
+            bar = tqdm(total=_us(t_end), initial=_us(state.t), unit="s", unit_scale=1e-6,
+                       desc=f"{case}", mininterval=0.5 if sys.stderr.isatty() else 30.0,
+                       bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
+        dt = 0.0
+        before = None
+        t_checkpoint = state.t
+        stop = _StopRequest()
         try:
-            output.close()          # the last frame and checkpoint are whole before the run returns or stops
+            stop.install()
+            while state.t < t_end - 1e-12 * max(1.0, t_end):
+                if stop.signum:
+                    raise Interrupted(stop.signum, state.t, t_checkpoint)
+                if max_steps is not None and steps_here >= max_steps:
+                    break
+                t_target = min(t_next, t_end)
+                h = scheme.stable_dt(state)
+                dt = step_toward(h, t_target - state.t)
+                if not dt > 0 or not np.isfinite(dt):
+                    raise DivergenceError(state.step, state.t, f"the time step became {dt!r}")
+                before = state.copy(into=before)     # the arrays of the last step's copy, when they fit
+                try:
+                    info = scheme.step(state, dt, stable=h)
+                except DivergenceError:
+                    io.write_snapshot(out / LAST_GOOD, before)
+                    raise
+                if callback is not None:
+                    callback(state)
+                bad = _first_bad_field(state)
+                if bad is not None:
+                    io.write_snapshot(out / LAST_GOOD, before)
+                    raise DivergenceError(state.step, state.t,
+                                          f"the particle {bad} field holds NaN or infinite values "
+                                          f"(last good state kept in {out / LAST_GOOD})")
+                state = _remove_outside(state, setup.domain, setup.sink)
+                if setup.step_hook is not None:
+                    state = setup.step_hook(state, before.t)
+                steps_here += 1
+                steps_since += 1
+                ppe_iters = int(info.get("ppe_iters", 0))
+                for k in stats:
+                    stats[k] += float(info.get(k, 0.0))
+                if abs(state.t - t_target) <= 1e-9 * max(1.0, t_target):
+                    state.t = t_target  # land exactly on the output time
+                    write_output(dt)
+                    t_checkpoint = state.t     # on disk before the run ends or stops (output.close)
+                    scheme.forget_neighbours()   # a resumed run starts from here with no lists either
+                    steps_since = 0
+                    t_next = frames * out_dt
+                if bar is not None:
+                    bar.update(_us(min(state.t, t_end)) - bar.n)   # redrawn at most every mininterval
         finally:
-            stop.uninstall()
-            if bar is not None:
-                bar.close()
-    wall = time.perf_counter() - wall0
-    summary = RunSummary(out=out, frames=writer.index, steps=state.step, t=state.t, wall_s=wall,
-                         n_particles=state.N, removed=state.removed, log=io.read_log(out))
-    finalize = getattr(mod, "finalize", None)
-    if finalize is not None and state.t >= t_end - 1e-12 * max(1.0, t_end):
-        summary.notes = finalize(out, cfg, summary) or ""
-    return summary
+            try:
+                output.close()          # the last frame and checkpoint are whole before the run returns or stops
+            finally:
+                stop.uninstall()
+                if bar is not None:
+                    bar.close()
+        wall = time.perf_counter() - wall0
+        summary = RunSummary(out=out, frames=writer.index, steps=state.step, t=state.t, wall_s=wall,
+                             n_particles=state.N, removed=state.removed, log=io.read_log(out))
+        finalize = getattr(mod, "finalize", None)
+        if finalize is not None and state.t >= t_end - 1e-12 * max(1.0, t_end):
+            summary.notes = finalize(out, cfg, summary) or ""
+        return summary
+
+
+def _check_resumable(out: Path, params: dict, t: float, t_end: float) -> None:
+    """Refuse a resume that would not continue the run as it was: the geometry file edited
+    since the run began (its sha256 in ``run.toml``; the new particles would break the mass
+    balance), or a ``t_end`` before the time the run has reached (the summary and run.toml
+    would then describe a run that never stopped there)."""
+    toml = out / "run.toml"
+    prev = load_toml(toml) if toml.is_file() else {}
+    key = "info_geometry_sha256"
+    if prev.get(key) and params.get(key) and prev[key] != params[key]:
+        raise UserError(f"The geometry file {params.get('info_geometry', '')} has changed since the run in "
+                        f"'{out}' began (sha256 {str(prev[key])[:12]}... then, {str(params[key])[:12]}... "
+                        f"now); resume with the file as it was, or start a new run in another folder.")
+    if t_end < t - 1e-12 * max(1.0, t):
+        raise UserError(f"The run in '{out}' has reached t = {t:.6g} s, past t_end = {t_end:g} s; give "
+                        f"--set t_end above {t:.6g} to continue it, or leave it as it is.")
 
 
 def _write_frame_and_checkpoint(writer: io.RunWriter, state: ParticleState, row: dict, checkpoint: Path,

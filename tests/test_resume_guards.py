@@ -269,3 +269,46 @@ def test_full_disk_is_one_sentence_and_resumes(tmp_path, capsys, monkeypatch):
     assert (out / "series.pvd").read_text() == (straight / "series.pvd").read_text()
     np.testing.assert_array_equal(io.read_snapshot(io.list_frames(out)[-1])["pos"],
                                   io.read_snapshot(io.list_frames(straight)[-1])["pos"])
+
+
+def test_a_second_run_into_a_folder_being_written_is_refused(tmp_path, capsys):
+    """Two runs started at once into one folder both wrote frames and log rows (22 rows for
+    11 frames); while one holds the folder, the other is one sentence and writes nothing."""
+    out = tmp_path / "run"
+    out.mkdir()
+    with io.run_folder_lock(out):           # the first run, still writing
+        assert main(["run", "hydrostatic", "--out", str(out), *RUN_ARGS]) == 2
+        err = _err(capsys)
+        assert _one_sentence(err) and "Another run is writing" in err
+        assert list(out.iterdir()) == []
+    assert main(["run", "hydrostatic", "--out", str(out), *RUN_ARGS]) == 0    # let go: the run goes on
+    assert len(io.list_frames(out)) == 6
+
+
+def test_resume_after_the_geometry_file_changed_or_before_the_run_time_is_refused(tmp_path, capsys):
+    geo = tmp_path / "g.toml"
+    geo.write_text("""
+[domain]
+box = [-0.05, 0.45, 0.0, 0.4]
+
+[[wall]]
+name = "tank"
+face = [[0.0, 0.3], [0.0, 0.0], [0.4, 0.0], [0.4, 0.3]]
+
+[[fluid]]
+name = "water"
+polygon = [[0.0, 0.0], [0.4, 0.0], [0.4, 0.1], [0.0, 0.1]]
+""")
+    out = tmp_path / "run"
+    args = ["run", "scene", "--geometry", str(geo), "--out", str(out), "--set", "d=0.02",
+            "--set", "output_dt=0.01", "--quiet"]
+    assert main([*args, "--set", "t_end=0.02"]) == 0
+    before = _folder_bytes(out)
+    assert main([*args, "--set", "t_end=0.01", "--resume"]) == 2       # the run is at 0.02 s
+    err = _err(capsys)
+    assert _one_sentence(err) and "has reached t = 0.02 s, past t_end = 0.01 s" in err
+    geo.write_text(geo.read_text().replace("0.1], [0.0, 0.1]]", "0.12], [0.0, 0.12]]"))   # more water
+    assert main([*args, "--set", "t_end=0.03", "--resume"]) == 2
+    err = _err(capsys)
+    assert _one_sentence(err) and "has changed since the run" in err
+    assert _folder_bytes(out) == before
