@@ -270,3 +270,46 @@ def test_a_closed_wall_is_a_solid_the_water_goes_round(tmp_path):
     near = fluid & (np.abs(st.pos[:, 1] - 0.13) < 0.01)
     assert (st.pos[near, 0] < 0.2).any() and (st.pos[near, 0] > 0.3).any()
     assert (fluid & (st.pos[:, 1] > 0.165) & (np.abs(st.pos[:, 0] - 0.25) < 0.02)).any()
+
+
+def _crossing_by_every_pair(v, closed):
+    v = np.vstack([v, v[:1]]) if closed else v
+    n = len(v) - 1
+
+    def orient(p, q, r):
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+    for i in range(n):
+        for j in range(i + 2, n):
+            if closed and i == 0 and j == n - 1:
+                continue
+            a, b, c, e = v[i], v[i + 1], v[j], v[j + 1]
+            if orient(a, b, c) * orient(a, b, e) < 0 and orient(c, e, a) * orient(c, e, b) < 0:
+                return True
+    return False
+
+
+def test_the_self_crossing_check_is_every_pairs_answer_and_takes_long_polylines():
+    """The crossing check by a spatial index gives the answer of testing every pair of
+    segments, on random polylines of very uneven segment lengths and on crossings exactly at
+    a point where it cuts a long segment; a 20,000-point wall (20 minutes by every pair) is
+    checked in the test's time."""
+    from sim.cases.scene import _self_crossing
+
+    rng = np.random.default_rng(7)
+    answers = []
+    for trial in range(300):
+        n = int(rng.integers(3, 14))
+        v = rng.random((n, 2)) * rng.choice([1e-3, 1.0, 1e3])
+        if trial % 3 == 0:
+            v[: n // 2] *= 0.01           # a cluster of short segments beside long ones
+        for closed in (False, True):
+            want = _crossing_by_every_pair(v, closed)
+            assert _self_crossing(v, closed) == want, (trial, closed)
+            answers.append(want)
+    assert 0.2 < np.mean(answers) < 0.95
+    # crossing at the middle of a long first segment, where a cut falls
+    assert _self_crossing(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.1], [0.5, 0.1], [0.5, -0.5]]), False)
+    s = np.linspace(0.0, 40.0 * np.pi, 20_000)
+    spiral = np.column_stack([(1 + s) * np.cos(s), (1 + s) * np.sin(s)])
+    assert not _self_crossing(spiral, False)
+    assert _self_crossing(np.vstack([spiral, [[0.0, 0.0]]]), False)

@@ -429,23 +429,46 @@ def solid_polygon(w: WallSpec, d: float, nl: int) -> np.ndarray:
     return np.vstack([face, _miter_offset(face, nl * d)[::-1]])
 
 
-def _segments_cross(a, b, c, e) -> bool:
-    def orient(p, q, r):
-        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
-    o1, o2, o3, o4 = orient(a, b, c), orient(a, b, e), orient(c, e, a), orient(c, e, b)
-    return (o1 * o2 < 0) and (o3 * o4 < 0)
-
-
 def _self_crossing(pts: np.ndarray, closed: bool) -> bool:
-    v = np.vstack([pts, pts[:1]]) if closed and not np.allclose(pts[0], pts[-1]) else pts
+    """Whether two segments of the polyline (the loop, when ``closed``) cross properly.
+
+    In O(n log n), not by trying every pair (4,000 points took 54 s that way): the
+    segments are cut into pieces no longer than their mean length (at most 2 n pieces), two
+    segments can cross only where pieces of theirs lie within that length of each other
+    (midpoints in a k-d tree), and only those pairs are tested, on the whole segments (so a
+    crossing on a cut is not missed). Touching ends do not count as a crossing."""
+    from scipy.spatial import cKDTree
+
+    v = np.asarray(pts, dtype=np.float64)
+    if closed and not np.allclose(v[0], v[-1]):
+        v = np.vstack([v, v[:1]])
     n = len(v) - 1
-    for i in range(n):
-        for j in range(i + 2, n):
-            if closed and i == 0 and j == n - 1:
-                continue
-            if _segments_cross(v[i], v[i + 1], v[j], v[j + 1]):
-                return True
-    return False
+    if n < 3:
+        return False
+    a, b = v[:-1], v[1:]
+    L = np.hypot(*(b - a).T)
+    cap = max(float(L.sum()) / n, 1e-300)
+    k = np.maximum(1, np.ceil(L / cap).astype(np.int64))          # pieces per segment
+    seg = np.repeat(np.arange(n), k)
+    first = np.repeat(np.cumsum(k) - k, k)
+    f = (np.arange(len(seg)) - first + 0.5) / k[seg]               # piece midpoints along the segment
+    mid = a[seg] + f[:, None] * (b - a)[seg]
+    pairs = cKDTree(mid).query_pairs(cap * (1 + 1e-9) + 1e-300, output_type="ndarray")
+    if len(pairs) == 0:
+        return False
+    i, j = np.sort(seg[pairs], axis=1).T
+    keep = j >= i + 2
+    if closed:
+        keep &= ~((i == 0) & (j == n - 1))
+    if not keep.any():
+        return False
+    ij = np.unique(np.column_stack([i[keep], j[keep]]), axis=0)
+    p, q, c, e = a[ij[:, 0]], b[ij[:, 0]], a[ij[:, 1]], b[ij[:, 1]]
+
+    def orient(u, w, r):
+        return (w[:, 0] - u[:, 0]) * (r[:, 1] - u[:, 1]) - (w[:, 1] - u[:, 1]) * (r[:, 0] - u[:, 0])
+
+    return bool(((orient(p, q, c) * orient(p, q, e) < 0) & (orient(c, e, p) * orient(c, e, q) < 0)).any())
 
 
 def _folds(face: np.ndarray, d: float, closed: bool = False) -> bool:
