@@ -313,3 +313,21 @@ def test_the_self_crossing_check_is_every_pairs_answer_and_takes_long_polylines(
     spiral = np.column_stack([(1 + s) * np.cos(s), (1 + s) * np.sin(s)])
     assert not _self_crossing(spiral, False)
     assert _self_crossing(np.vstack([spiral, [[0.0, 0.0]]]), False)
+
+
+def test_an_inflow_given_the_wrong_way_round_and_a_body_on_the_open_side_are_refused(tmp_path):
+    """An inflow's segment the wrong way round sent 96 of 120 particles out upstream and the run
+    reported all well; a body polygon on the open side put the wall's layers in the water. Both
+    are one sentence naming the element and the fix; the shipped files pass."""
+    reversed_ = CHANNEL.replace("segment = [[0.0, 0.1], [0.0, 0.2]]", "segment = [[0.0, 0.2], [0.0, 0.1]]")
+    reversed_ = reversed_.replace("depth = 0.03", "depth = 0.1")
+    with pytest.raises(UserError, match=r"Inflow 'inlet' points out of the domain: .* 0.1 m on, with "
+                                        r"0.7 m of room behind it; swap the segment's two points"):
+        sc_mod.build(_cfg(_write(tmp_path, reversed_)))
+    text = (SCENES / "overfall_pool.toml").read_text()
+    flipped = text.replace('[0.76, 0.25], [0.76, 0.05]]\nsolid = "right"', '[0.76, 0.25], [0.76, 0.05]]\nsolid = "left"')
+    assert flipped != text
+    with pytest.raises(UserError, match="The body polygon of wall 'ledge and basin' lies on its open side"):
+        sc_mod.build(_cfg(_write(tmp_path, flipped, "f.toml")))
+    for path in sorted(SCENES.glob("*.toml")):
+        sc_mod.check_scene(sc_mod.load_geometry(path), _cfg(path))

@@ -574,6 +574,19 @@ def check_scene(sc: Scene, cfg) -> None:
             if not _inside_box(s.segment, box):
                 raise UserError(f"Inflow '{s.name}' lies outside the domain box {list(box)}; move it or "
                                 f"enlarge the box.")
+            t = (b - a) / L
+            mid = a + t * 0.5 * s.depth
+            ahead = _run_to_the_box_edge(mid, np.array([t[1], -t[0]]), sc)
+            behind = _run_to_the_box_edge(mid, np.array([-t[1], t[0]]), sc)
+            if ahead < max(4 * d, 0.25 * behind):
+                raise UserError(f"Inflow '{s.name}' points out of the domain: its water enters on the right "
+                                f"of {a.tolist()} -> {b.tolist()} and leaves the box {ahead:.3g} m on, with "
+                                f"{behind:.3g} m of room behind it; swap the segment's two points.")
+    for w in sc.walls:
+        if w.polygon is not None and not w.closed and _body_on_the_open_side(w, d):
+            raise UserError(f"The body polygon of wall '{w.name}' lies on its open side (solid = "
+                            f"\"{w.solid}\" walking along its face); set solid = "
+                            f"\"{'left' if w.solid == 'right' else 'right'}\" or move the polygon.")
     if sc.sources and not sc.sinks:
         raise UserError(f"The geometry file '{sc.path}' supplies water ({sc.sources[0].name}) but has no "
                         f"[[sink]] for it to leave by; add an outflow line or region.")
@@ -586,6 +599,46 @@ def check_scene(sc: Scene, cfg) -> None:
             raise UserError(f"The polygon of sink '{name}' crosses itself; reorder its points.")
         if kind == "line" and not np.hypot(*(pts[1] - pts[0])) > 0:
             raise UserError(f"The line of sink '{name}' has no length; give two different points.")
+
+
+def _run_to_the_box_edge(p: np.ndarray, n: np.ndarray, sc: Scene) -> float:
+    """How far water leaving ``p`` along the unit vector ``n`` runs before it leaves the domain
+    box (inf: a wall's face stops it first)."""
+    x0, x1, y0, y1 = sc.box
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tx = np.where(n[0] > 0, (x1 - p[0]) / n[0], np.where(n[0] < 0, (x0 - p[0]) / n[0], np.inf))
+        ty = np.where(n[1] > 0, (y1 - p[1]) / n[1], np.where(n[1] < 0, (y0 - p[1]) / n[1], np.inf))
+    t_box = float(min(tx, ty))
+    for w in sc.walls:
+        f = _closed_face(w.face) if w.closed else w.face
+        a, e = f[:-1], f[1:] - f[:-1]
+        den = n[0] * e[:, 1] - n[1] * e[:, 0]
+        ok = np.abs(den) > 1e-300
+        with np.errstate(divide="ignore", invalid="ignore"):
+            q = a - p
+            t = (q[:, 0] * e[:, 1] - q[:, 1] * e[:, 0]) / den        # along the ray
+            u = (q[:, 0] * n[1] - q[:, 1] * n[0]) / den               # along the wall's segment
+        hit = ok & (t > 1e-12) & (u >= 0) & (u <= 1) & (t < t_box)
+        if hit.any():
+            return float("inf")
+    return t_box
+
+
+def _body_on_the_open_side(w: WallSpec, d: float) -> bool:
+    """Whether a wall's ``polygon`` lies on the open side of its face: points half a particle
+    off the middle of each segment, on the side ``solid`` names and on the other, fall outside
+    and inside it (by the majority)."""
+    from .falling_water import _inside_polygon
+
+    face = _oriented(w)                            # solid on the right
+    mid = 0.5 * (face[:-1] + face[1:])
+    e = face[1:] - face[:-1]
+    L = np.hypot(e[:, 0], e[:, 1])
+    keep = L > 0
+    right = np.column_stack([e[keep, 1], -e[keep, 0]]) / L[keep, None]
+    solid = _inside_polygon(mid[keep] + 0.5 * d * right, w.polygon)
+    open_ = _inside_polygon(mid[keep] - 0.5 * d * right, w.polygon)
+    return bool(open_.sum() > solid.sum())
 
 
 def _water_top(sc: Scene, xa: float, xb: float, y: float) -> float | None:
@@ -864,7 +917,8 @@ def preview(geometry, out_png, sets=None) -> dict:
     fig, ax = plt.subplots(figsize=(w, h), dpi=110)
     ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls="--", lw=0.8, color="0.5"))
     for wall in setup.walls:
-        ax.fill(wall.polygon[:, 0], wall.polygon[:, 1], color="0.75", zorder=1)
+        ax.fill(wall.polygon[:, 0], wall.polygon[:, 1], facecolor="0.75", edgecolor="0.45", hatch="///",
+                lw=0, zorder=1)     # hatched: the solid side
         ax.plot(wall.face[:, 0], wall.face[:, 1], color="0.25", lw=1.2, zorder=2)
     ms = max(0.3, 200.0 * cfg.d / (x1 - x0))
     for k, colour, label in ((FLUID, "tab:blue", "water"), (WALL, "0.35", "wall"), (DUMMY, "0.6", "dummy")):
@@ -874,6 +928,11 @@ def preview(geometry, out_png, sets=None) -> dict:
         if s.kind == "inflow":
             a, b = s.segment
             ax.plot(*np.array([a, b]).T, color="tab:green", lw=3, zorder=4)
+            t = (b - a) / np.hypot(*(b - a))
+            m = a + t * 0.5 * s.depth
+            n = np.array([t[1], -t[0]]) * max(4 * cfg.d, 0.05 * (x1 - x0))
+            ax.annotate("", m + n, m, arrowprops={"arrowstyle": "->", "color": "tab:green", "lw": 2},
+                        zorder=5)             # the way the water enters
             ax.annotate(f"{s.name}: {s.velocity:g} m/s, {s.depth:g} m", a, color="tab:green", fontsize=8)
         else:
             wall = next(x for x in sc.walls if x.name == s.wall)
