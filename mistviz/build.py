@@ -205,6 +205,9 @@ class SceneConfig:
     structure_params : :class:`mistviz.geometry.structure.StructureParams`.
     surface_params : :class:`mistviz.geometry.surface.SurfaceParams`; None:
         the defaults with the run's ``Tu`` (:func:`scene_for_run`).
+    sheet_params : :class:`mistviz.geometry.sheet.SheetParams`: with the run's nappe model, the
+        intact jet drawn as the model's sheet down to its breakup length or foot
+        (``SheetParams(enabled=False)``: the particles' surface all the way).
     mist_fallback : without a mist file, draw the Gaussian fallback clouds
         (:func:`mistviz.geometry.mist.fallback_clouds`) instead of leaving the
         mist out.
@@ -238,6 +241,7 @@ class SceneConfig:
     surface_params: Any = None
     mist_fallback: bool = False
     mist_fraction: float | None = 0.05
+    sheet_params: Any = None
 
     def __post_init__(self):
         object.__setattr__(self, "layers", _layers(self.layers))
@@ -307,7 +311,7 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
     meshes, spheres, volumes = [], [], []
     notes: list[tuple[str, str]] = []
     nappe_data = None
-    if nappe is not None and "whitewater" in layers:
+    if nappe is not None and ("whitewater" in layers or "surface" in layers):
         from sim.io import read_nappe_json
 
         nappe_data = nappe if isinstance(nappe, dict) else read_nappe_json(nappe)
@@ -376,11 +380,34 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
         p, f, n = merge_meshes(parts)
         if len(f):
             meshes.append(MeshLayer("slab", p, f, WATER, n))
+    sheet_ext = None
     if ("surface" in layers or "whitewater" in layers) and water.any():
         from .geometry import surface as gsurf
 
         sprm = cfg.surface_params or gsurf.SurfaceParams()
         wpos, wvel, wid = pos[water], data["vel"][water], data["id"][water]
+        # the intact jet from the nappe model, down to its breakup length or its foot
+        # (mistviz.geometry.sheet); its particles are left to the sheet
+        shprm, shground = None, None
+        if nappe_data is not None:
+            from .geometry import sheet as gsheet
+            from .geometry import structure as gs_
+
+            shprm = cfg.sheet_params or gsheet.SheetParams()
+            if shprm.enabled:
+                shground = gs_.ground_level(gs_.load_walls(walls), [])
+                sheet_ext = gsheet.sheet_extent(nappe_data, d, shground, shprm)
+        if sheet_ext is not None:
+            keep = ~gsheet.jet_mask(wpos, nappe_data, d, sheet_ext, shprm)
+            wpos, wvel, wid = wpos[keep], wvel[keep], wid[keep]
+            w_label = label[water][keep]
+            if "surface" in layers:
+                notes.append(("surface", sheet_ext.note()))
+        else:
+            w_label = label[water]
+            if "surface" in layers:
+                notes.append(("surface", "particles only: no nappe.json" if nappe_data is None
+                              else "particles only: the sheet is off"))
         if "whitewater" in layers:
             from .geometry import whitewater as gww
 
@@ -388,7 +415,7 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
                 c = gww.nappe_void_fraction(wpos, nappe_data, d)
                 notes.append(("whitewater", "void fraction from nappe.json"))
             else:
-                c = gww.void_fraction(wvel, label[water] == SURFACE, gsurf.fragment_mask(wpos, d, sprm), d,
+                c = gww.void_fraction(wvel, w_label == SURFACE, gsurf.fragment_mask(wpos, d, sprm), d,
                                       sprm.turbulence())
                 notes.append(("whitewater", "void fraction estimated: no nappe.json"))
             P, c3 = gsurf.span_particles(wpos, wvel, wid, d, depth, sprm, seed, values=c)
@@ -396,12 +423,18 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
             P = gsurf.span_particles(wpos, wvel, wid, d, depth, sprm, seed)
         if "surface" in layers:
             p, f, n = gsurf.reconstruct(P, d, sprm)
+            if sheet_ext is not None:
+                sp, sf, sn = gsheet.sheet_mesh(nappe_data, d, depth, sheet_ext, shprm, sprm, seed)
+                p, f, n = np.concatenate([p, sp]), np.concatenate([f, sf + len(p)]), np.concatenate([n, sn])
             if len(f):
                 meshes.append(MeshLayer("surface", p, f, WATER, n))
         if "whitewater" in layers:
             from .geometry.mist import density_grid
 
             wp, wb = gww.whitewater_points(P, c3, d)
+            if sheet_ext is not None:
+                sp, sb = gsheet.sheet_whitewater(nappe_data, d, depth, sheet_ext, shprm, sprm, seed)
+                wp, wb = np.concatenate([wp, sp]), np.concatenate([wb, sb])
             if len(wp):
                 dens, origin, s = density_grid(wp, wb, spacing=grid_spacing, min_spacing=0.5 * d,
                                                sigma=None if gww.KERNEL is None else gww.KERNEL * d)
@@ -444,6 +477,18 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
         c_age = data["iso_age"][iso]
         c_w = None
         c_birth = data["iso_pos"][iso] if "iso_pos" in data else None
+    if sheet_ext is not None and "mist" in layers and len(c_pos):
+        # the clouds of particles isolated off the intact jet are the resolution's breakup, not the
+        # water's: the model's spray is the sheet's white water (mistviz.geometry.sheet)
+        where = c_pos if c_birth is None else np.where(np.isfinite(c_birth).all(axis=1)[:, None], c_birth, c_pos)
+        on_jet = gsheet.jet_mask(where, nappe_data, d, sheet_ext, shprm)
+        if on_jet.any():
+            notes.append(("mist", f"{int(on_jet.sum())} of {len(c_pos)} clouds, isolated off the intact jet, "
+                                  f"left out"))
+            k = ~on_jet
+            c_pos, c_id, c_age, c_birth = c_pos[k], c_id[k], c_age[k], None if c_birth is None else c_birth[k]
+            c_w = None if c_w is None else c_w[k]
+            c_row = None if c_row is None else c_row[k]
     if "mist" in layers and len(c_pos) and mist is None and not cfg.mist_fallback:
         warnings.warn("No mist file given: the mist layer is left out; write one with 'falling-water mist "
                       "--out RUN --from-run RUN' (or ask for the Gaussian fallback, --mist-fallback).",
