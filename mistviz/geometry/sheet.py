@@ -409,3 +409,26 @@ def sheet_whitewater(nappe: dict, d: float, depth: float, ext: SheetExtent, para
             pts.append(P[keep])
             wts.append(w[keep])
     return np.concatenate(pts), np.concatenate(wts)
+
+
+def connected_pieces(points: np.ndarray, faces: np.ndarray, face_mask: np.ndarray | None = None) -> int:
+    """The number of connected pieces of a triangle mesh (triangles sharing a vertex; coincident
+    vertices merged, so the sheet's faces and caps count as one), over the triangles of
+    ``face_mask`` (all when None)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    points = np.asarray(points, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    if face_mask is not None:
+        faces = faces[np.asarray(face_mask, bool)]
+    if not len(faces):
+        return 0
+    _, inv = np.unique(np.round(points, 9), axis=0, return_inverse=True)
+    f = inv.reshape(-1)[faces]
+    n = int(inv.max()) + 1
+    rows = np.concatenate([f[:, 0], f[:, 1]])
+    cols = np.concatenate([f[:, 1], f[:, 2]])
+    g = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    _, lab = connected_components(g, directed=False)
+    return int(len(np.unique(lab[f[:, 0]])))
