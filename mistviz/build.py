@@ -25,8 +25,13 @@ Layers (:data:`mistviz.scene.LAYERS`), each computed only when asked for:
              amplitude is Ervine and Falvey's turbulent spread of a jet's
              face (``Tu`` of the run's ``run.toml``, else 1.5 %), the
              fragments as rows of Rayleigh-Plateau drops; closed, smooth,
-             outward point normals, material WATER. The default look's
-             water (``slab`` and ``beads`` are the paper's).
+             outward point normals, material WATER. With the run's nappe
+             model (``nappe``) the intact jet, from the crest edge to the
+             model's breakup length or the jet's foot, is the model's sheet
+             instead (:mod:`mistviz.geometry.sheet`; its particles and the
+             mist clouds isolated off it are left out); ``Scene.notes``
+             says which. The default look's water (``slab`` and ``beads``
+             are the paper's).
 ``whitewater`` VolumeLayer "whitewater": the aerated water, a scattering
              medium around the surface's 3D particles weighted by their void
              fraction (:mod:`mistviz.geometry.whitewater`: Ervine and Falvey's
