@@ -93,3 +93,27 @@ def test_the_path_finder_catches_a_missing_file():
     assert found == ["gallery/no_such_figure.py", "sim/io.py", "gallery/out/x.png"]
     assert not (ROOT / found[0]).exists() and (ROOT / found[1]).is_file()
     assert "gallery/out" in generated_folders()
+
+
+def test_the_readme_picture_is_the_scripts_and_shows_the_default_look():
+    """docs/falling_water.jpg is made by gallery/readme_picture.py: its size and the record
+    beside it (backend, quality, view, look, the layers drawn) are the script's, and the layers
+    are those of the default look now. A picture left behind by a change of the look, the
+    size or the camera fails here until the script is run again."""
+    import importlib.util
+    import json
+
+    from PIL import Image
+
+    from mistviz.build import look_config
+
+    spec = importlib.util.spec_from_file_location("readme_picture", ROOT / "gallery" / "readme_picture.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.PICTURE.relative_to(ROOT).as_posix() in README.read_text(encoding="utf-8")
+    record = json.loads(script.RECORD.read_text())
+    assert Image.open(script.PICTURE).size == (record["width"], record["height"]) == script.SIZE
+    assert (record["backend"], record["quality"], record["view"], record["look"]) == \
+        (script.BACKEND, script.QUALITY, script.VIEW, script.LOOK)
+    drawn = [part.split(" (")[0].strip() for part in re.split(r",\s*(?![^()]*\))", record["layers"])]
+    assert drawn == list(look_config(script.LOOK).layers), (drawn, record["layers"])
