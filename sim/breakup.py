@@ -221,7 +221,12 @@ def _frames(run_dir) -> list[dict]:
         raise UserError(f"'{run_dir}' holds fewer than two frames; the breakup point needs a run "
                         f"with several outputs.")
     keep = ("t", "d", "id", "pos", "vel", "kind", "label", "iso_t0", "iso_pos")
-    return [{k: v for k, v in io.read_snapshot(f).items() if k in keep} for f in frames]
+    out = []
+    for f in frames:
+        snap = io.read_snapshot(f)
+        io.require_fields(f, snap, ("t", "d", "pos", "vel", "kind", "label"), "the breakup point")
+        out.append({k: v for k, v in snap.items() if k in keep})
+    return out
 
 
 def _event_rows(births: np.ndarray, groups: list) -> np.ndarray:

@@ -287,8 +287,49 @@ def read_snapshot(path: str | Path) -> dict[str, Any]:
             data[k] = v.item()
     if "d" in data and not data["d"] > 0:
         raise UserError(f"'{path}' has d = {data['d']}; it is not a valid snapshot: re-run the simulation.")
+    _check_particle_arrays(path, data)
     data["format_version"] = int(data["format_version"])
     return data
+
+
+#: the largest coordinate (m) a snapshot may hold: a kilometre scene is the most any case builds,
+#: and 1e300 overflowed the neighbour search's squared distances into a traceback
+MAX_COORDINATE = 1e6
+
+
+def _check_particle_arrays(path: Path, data: dict) -> None:
+    """Every per-particle array of a snapshot has the documented kind, shape and length
+    (:data:`sim.state.PER_PARTICLE`), finite positions and velocities, positions within
+    :data:`MAX_COORDINATE`. One sentence naming the array, before anything uses it."""
+    pos = data["pos"]
+    if pos.ndim != 2 or pos.shape[1:] != (2,) or pos.dtype.kind != "f":
+        raise UserError(f"'{path}': 'pos' is a {pos.dtype} array of shape {pos.shape}, not (N, 2) floats; "
+                        f"it is not a valid snapshot: re-run the simulation.")
+    n = len(pos)
+    for name, (dtype, shape) in PER_PARTICLE.items():
+        if name not in data:
+            continue
+        a = data[name]
+        kind_ok = a.dtype.kind in ("f" if np.dtype(dtype).kind == "f" else "iu")
+        if not kind_ok or a.shape != (n, *shape):
+            want = "floats" if np.dtype(dtype).kind == "f" else "integers"
+            raise UserError(f"'{path}': '{name}' is a {a.dtype} array of shape {a.shape}, not {(n, *shape)} "
+                            f"{want}; it is not a valid snapshot: re-run the simulation.")
+        if name in ("pos", "vel") and not np.isfinite(a).all():     # iso_t0, iso_pos: NaN = never isolated
+            raise UserError(f"'{path}': '{name}' holds NaN or infinite values; it is not a valid snapshot "
+                            f"(a run that diverged keeps its last good state in last_good.npz).")
+    if n and np.abs(pos).max() > MAX_COORDINATE:
+        raise UserError(f"'{path}': a position lies {np.abs(pos).max():.3g} m from the origin, beyond "
+                        f"{MAX_COORDINATE:g} m; it is not a valid snapshot: re-run the simulation.")
+
+
+def require_fields(path: str | Path, data: dict, names: tuple[str, ...], what: str) -> None:
+    """One sentence when the snapshot ``data`` read from ``path`` lacks a field that ``what``
+    (a command) needs, naming the fields (a foreign or minimal snapshot)."""
+    missing = [k for k in names if k not in data]
+    if missing:
+        raise UserError(f"'{path}' has no {', '.join(repr(k) for k in missing)}, which {what} needs; "
+                        f"give a frame written by 'falling-water run'.")
 
 
 CHECKPOINT_VERSION = 2
@@ -1052,9 +1093,23 @@ def read_walls(path: str | Path) -> dict[str, Any]:
     for i, w in enumerate(data["walls"]):
         if not isinstance(w, dict) or not {"face", "polygon"} <= set(w):
             raise UserError(f"'{path}': wall {i} has no 'face' or 'polygon'; re-run the simulation.")
-        walls.append(Wall(name=str(w.get("name", f"wall {i}")), face=w["face"], solid=w.get("solid", "right"),
-                          thickness=float(w.get("thickness", 0.0)), polygon=w["polygon"],
-                          velocity=w.get("velocity", (0.0, 0.0))))
+        name = w.get("name", f"wall {i}")
+        if not isinstance(name, str):
+            raise UserError(f"'{path}': the name of wall {i} must be a string; re-run the simulation.")
+        thick, vel = w.get("thickness", 0.0), w.get("velocity", (0.0, 0.0))
+        if isinstance(thick, bool) or not isinstance(thick, (int, float)):
+            raise UserError(f"'{path}': wall '{name}' has thickness {thick!r}, not a number of metres; "
+                            f"re-run the simulation.")
+        if not (isinstance(vel, (list, tuple)) and len(vel) == 2
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vel)):
+            raise UserError(f"'{path}': wall '{name}' has velocity {vel!r}, not two numbers [vx, vy]; "
+                            f"re-run the simulation.")
+        wall = Wall(name=name, face=w["face"], solid=w.get("solid", "right"), thickness=float(thick),
+                    polygon=w["polygon"], velocity=vel)
+        if max(np.abs(wall.face).max(), np.abs(wall.polygon).max()) > MAX_COORDINATE:
+            raise UserError(f"'{path}': wall '{name}' reaches beyond {MAX_COORDINATE:g} m from the origin; "
+                            f"re-run the simulation.")
+        walls.append(wall)
 
     def level(key):
         v = data.get(key)

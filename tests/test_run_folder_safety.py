@@ -130,3 +130,87 @@ def test_a_movie_frame_rate_out_of_range_is_one_sentence_and_no_movie(tmp_path, 
     err = capsys.readouterr().err.strip()
     assert rc == 2 and err.count("\n") == 0 and not movie.exists()
     assert not list(tmp_path.glob("m_frames*"))
+
+
+def _frame_edit(fn):
+    def edit(run):
+        import numpy as np
+        p = run / "frame_00002.npz"
+        z = dict(np.load(p))
+        fn(z)
+        np.savez(p, **z)
+    return edit
+
+
+def _walls_edit(fn):
+    def edit(run):
+        import json
+        p = run / "walls.json"
+        d = json.loads(p.read_text())
+        fn(d)
+        p.write_text(json.dumps(d))
+    return edit
+
+
+def _put(key, value):
+    return lambda z: z.__setitem__(key, value(z) if callable(value) else value)
+
+
+def _wall0(key, value):
+    return lambda d: d["walls"][0].__setitem__(key, value)
+
+
+#: damaged contents of a run folder's files (not damaged bytes: tests/test_fuzz.py has those),
+#: each of which ended in a traceback from render, export or breakup
+CONTENTS = {
+    "pos of integers": _frame_edit(_put("pos", lambda z: z["pos"].astype("int32"))),
+    "pos of 3 columns": _frame_edit(_put("pos", lambda z: __import__("numpy").zeros((len(z["pos"]), 3)))),
+    "pos flattened": _frame_edit(_put("pos", lambda z: z["pos"].ravel())),
+    "a NaN position": _frame_edit(lambda z: z["pos"].__setitem__((0, 0), float("nan"))),
+    "a position of 1e300 m": _frame_edit(lambda z: z["pos"].__setitem__((0, 0), 1e300)),
+    "vel shorter than pos": _frame_edit(_put("vel", lambda z: z["vel"][:-3])),
+    "kind of floats": _frame_edit(_put("kind", lambda z: z["kind"].astype(float) + 0.5)),
+    "label of strings": _frame_edit(_put("label", lambda z: __import__("numpy").array(["a"] * len(z["pos"])))),
+    "no label": _frame_edit(lambda z: z.pop("label")),
+    "no vel": _frame_edit(lambda z: z.pop("vel")),
+    "no kind": _frame_edit(lambda z: z.pop("kind")),
+    "wall thickness a string": _walls_edit(_wall0("thickness", "abc")),
+    "wall velocity a string": _walls_edit(_wall0("velocity", "x")),
+    "wall face of strings": _walls_edit(_wall0("face", [["a", "b"], [1, 2]])),
+    "wall face of 1e300 m": _walls_edit(_wall0("face", [[0, 0], [1e300, 0]])),
+    "wall name a list": _walls_edit(_wall0("name", [1, 2])),
+}
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    import warnings
+
+    import sim
+
+    out = tmp_path_factory.mktemp("contents") / "run"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sim.run("dam_break", out, d=0.03, t_end=0.02, output_dt=0.01, progress=False)
+    return out
+
+
+@pytest.mark.parametrize("damage", sorted(CONTENTS))
+def test_damaged_contents_of_a_run_folder_are_one_sentence_not_a_traceback(small_run, tmp_path, capsys, damage):
+    """The files of a run folder are checked against their documented format (kinds, shapes,
+    lengths, finite and bounded values) before use: every command that reads the damaged frame
+    or walls file either succeeds or refuses in one sentence (exit 2), writing nothing."""
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(small_run, run)
+    CONTENTS[damage](run)
+    for argv in (["render", str(run), "--out", str(tmp_path / "x.png"), "--width", "64", "--height", "48",
+                  "--quiet"], ["breakup", str(run)],
+                 ["export", str(run), "--out", str(tmp_path / "exp"), "--frame", "2", "--quiet"]):
+        rc = main(argv)
+        err = capsys.readouterr().err.strip()
+        assert rc in (0, 2), (argv[0], rc, err)
+        if rc == 2:
+            assert err.count("\n") == 0 and err.startswith("error: ") and "Traceback" not in err, err
+            assert not (tmp_path / "x.png").exists() or argv[0] != "render"
