@@ -3,15 +3,25 @@
 ``export_scene(scene, folder)`` writes, each atomically (temporary name, then
 rename; :func:`sim.io.atomic_path`):
 
-* every mesh layer as ``<name>.vtp`` (with point normals ``Normals``) and
-  ``<name>.ply``;
+* every mesh layer as ``<name>.vtp`` (with point normals ``Normals``),
+  ``<name>.ply`` and ``<name>.obj`` (Wavefront, with its vertex normals bound
+  to the faces, ``f a//a b//b c//c``: Blender's and Houdini's importers, and
+  Blender's mesh-sequence add-ons, read a folder of them as an animation);
 * every sphere layer as ``<name>.vtp`` points with a ``radius`` point array,
-  and as ``<name>.ply``, a mesh of one icosphere (80 faces) per sphere, for
-  tools that take meshes only (Blender, Houdini);
+  as ``<name>.ply``, a mesh of one icosphere (80 faces) per sphere, for
+  tools that take meshes only, and as ``<name>_points.ply``, a point cloud
+  with a per-point ``radius`` (for instancing spheres in Blender's geometry
+  nodes or Houdini's copy-to-points);
 * every volume layer as ``<name>.vti`` (``pyvista.ImageData``, point array
   ``density`` in droplets per m^3) and its splat points as
   ``<name>_points.vtp`` and ``<name>_points.ply`` with the point array
   ``weight`` (real droplets per point).
+
+The volumes have no OpenVDB file: no maintained OpenVDB wheel exists on the
+package index (``pyopenvdb`` was last released in 2020, for Python 3.8).
+The next best for Blender and Houdini is the splat point cloud above, which
+both turn into a volume (geometry nodes' Points to Volume; Houdini's Volume
+Rasterize Attributes), and the ``.vti`` for ParaView.
 
 ``export_run(run_dir, out)`` does that for every frame of a run, into
 ``out/frame_NNNNN/``, and writes one ParaView series per file name
@@ -49,6 +59,35 @@ def _save_points_ply(points, weights, path: Path) -> None:
         meshio.write(tmp, m, file_format="ply")
 
 
+def _save_obj(points, faces, normals, path: Path) -> None:
+    """A triangle mesh as Wavefront OBJ, its normals bound to the faces (``f a//a ...``),
+    written with numpy (meshio's writer leaves the normals unbound and loops in Python)."""
+    import io
+
+    pts = np.asarray(points, dtype=np.float64)
+    tri = np.asarray(faces, dtype=np.int64) + 1
+    buf = io.StringIO()
+    np.savetxt(buf, pts, fmt="v %.7g %.7g %.7g")
+    if normals is not None:
+        np.savetxt(buf, np.asarray(normals, dtype=np.float64), fmt="vn %.6g %.6g %.6g")
+        np.savetxt(buf, np.repeat(tri, 2, axis=1), fmt="f %d//%d %d//%d %d//%d")
+    else:
+        np.savetxt(buf, tri, fmt="f %d %d %d")
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(buf.getvalue(), encoding="ascii")
+
+
+def _save_radius_ply(centers, radius: float, path: Path) -> None:
+    """Sphere centres as a vertex-only PLY with a per-point ``radius`` (meshio)."""
+    import meshio
+
+    c = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
+    m = meshio.Mesh(c, [("vertex", np.arange(len(c))[:, None])],
+                    point_data={"radius": np.full(len(c), float(radius))})
+    with atomic_path(path) as tmp:
+        meshio.write(tmp, m, file_format="ply")
+
+
 def export_scene(scene, folder) -> list[Path]:
     """Write the scene's meshes, spheres and volumes into ``folder``.
 
@@ -76,6 +115,8 @@ def export_scene(scene, folder) -> list[Path]:
             pd.point_data["Normals"] = np.asarray(m.normals, dtype=np.float64)
         save(pd, folder / f"{m.name}.vtp")
         save(_polydata(m.points, m.faces), folder / f"{m.name}.ply")
+        _save_obj(m.points, m.faces, m.normals, folder / f"{m.name}.obj")
+        out.append(folder / f"{m.name}.obj")
     for s in scene.spheres:
         pd = _polydata(s.centers)
         pd.point_data["radius"] = np.full(len(s.centers), float(s.radius))
@@ -86,6 +127,8 @@ def export_scene(scene, folder) -> list[Path]:
         pts = (ball.points[None, :, :] + c[:, None, :]).reshape(-1, 3)
         faces = (base_f[None, :, :] + (np.arange(len(c)) * ball.n_points)[:, None, None]).reshape(-1, 3)
         save(_polydata(pts, faces), folder / f"{s.name}.ply")
+        _save_radius_ply(s.centers, s.radius, folder / f"{s.name}_points.ply")
+        out.append(folder / f"{s.name}_points.ply")
     for v in scene.volumes:
         img = pv.ImageData(dimensions=v.shape, spacing=v.spacing, origin=v.origin)
         img.point_data["density"] = np.asarray(v.density, dtype=np.float32).ravel(order="F")

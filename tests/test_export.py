@@ -41,6 +41,14 @@ def test_export_reopens_with_the_same_counts(run_dir, tmp_path, capsys):
             assert len(ply.points) == len(m.points) and len(ply.cells_dict["triangle"]) == len(m.faces)
             np.testing.assert_allclose(ply.points, m.points, atol=1e-6)
             assert "Normals" in vtp.point_data
+            obj = meshio.read(folder / f"{m.name}.obj")          # Blender's and Houdini's mesh format
+            assert len(obj.points) == len(m.points) and len(obj.cells_dict["triangle"]) == len(m.faces)
+            np.testing.assert_allclose(obj.points, m.points, rtol=1e-6, atol=1e-6)
+            if m.normals is not None:
+                np.testing.assert_allclose(obj.point_data["obj:vn"], m.normals, atol=1e-5)
+                first_face = next(x for x in (folder / f"{m.name}.obj").read_text().splitlines()
+                                  if x.startswith("f "))
+                assert first_face.split()[1].count("//") == 1        # the normals are bound to the faces
         for s in sc.spheres:
             pts = pv.read(folder / f"{s.name}.vtp")
             assert pts.n_points == len(s.centers)
@@ -49,6 +57,9 @@ def test_export_reopens_with_the_same_counts(run_dir, tmp_path, capsys):
             assert len(mesh.cells_dict["triangle"]) == 80 * len(s.centers)   # one icosphere each
             centre = mesh.points.reshape(len(s.centers), -1, 3).mean(axis=1)
             np.testing.assert_allclose(centre, s.centers, atol=1e-6)
+            cloud = meshio.read(folder / f"{s.name}_points.ply")        # a point cloud with its radius
+            np.testing.assert_allclose(cloud.points, s.centers, atol=1e-6)
+            np.testing.assert_allclose(cloud.point_data["radius"], s.radius)
         for v in sc.volumes:
             img = pv.read(folder / f"{v.name}.vti")
             assert tuple(img.dimensions) == v.shape
@@ -71,6 +82,9 @@ def test_export_of_the_paper_look_carries_the_slab(run_dir, tmp_path):
     folder = out / "frame_00003"
     assert (folder / "slab.ply").is_file() and (folder / "slab.vtp").is_file()
     assert (folder / "beads.ply").is_file() and not (folder / "surface.ply").exists()
+    assert len(meshio.read(folder / "slab.obj").cells_dict["triangle"]) > 0
+    cloud = meshio.read(folder / "beads_points.ply")          # the beads as points with their radius
+    assert len(cloud.points) > 0 and np.all(cloud.point_data["radius"] > 0)
 
 
 @pytest.mark.parametrize("flag", [["--view", "all"], ["--background", "checker"], ["--camera", "c.toml"]])

@@ -637,7 +637,8 @@ def test_export_writes_files_that_read_back(tmp_path):
     sc = build_scene(jet_with_mist(), mist=synthetic_mist(), layers=SLAB_LAYERS)
     paths = export_scene(sc, tmp_path / "out")
     names = sorted(p.name for p in paths)
-    assert names == sorted(["outline.vtp", "outline.ply", "slab.vtp", "slab.ply", "beads.vtp", "beads.ply",
+    assert names == sorted(["outline.vtp", "outline.ply", "outline.obj", "slab.vtp", "slab.ply", "slab.obj",
+                            "beads.vtp", "beads.ply", "beads_points.ply",
                             "mist.vti", "mist_points.vtp", "mist_points.ply"])
     slab = sc.meshes[1]
     for ext in ("vtp", "ply"):
