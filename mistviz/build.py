@@ -391,6 +391,13 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
 
         sprm = cfg.surface_params or gsurf.SurfaceParams()
         wpos, wvel, wid = pos[water], data["vel"][water], data["id"][water]
+        c_imp = None
+        if "whitewater" in layers:
+            from .geometry import whitewater as gww
+
+            # the air taken in where the jet plunges into the pool, from all the water's flow
+            # (the jet's particles, left to the sheet below, included)
+            c_imp = gww.impact_void_fraction(wpos, wvel, d, pool_outline(walls))
         # the intact jet from the nappe model, down to its breakup length or its foot
         # (mistviz.geometry.sheet); its particles are left to the sheet
         shprm, shground = None, None
@@ -405,6 +412,7 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
         if sheet_ext is not None:
             keep = ~gsheet.jet_mask(wpos, nappe_data, d, sheet_ext, shprm)
             wpos, wvel, wid = wpos[keep], wvel[keep], wid[keep]
+            c_imp = None if c_imp is None else c_imp[keep]
             w_label = label[water][keep]
             if "surface" in layers:
                 notes.append(("surface", sheet_ext.note()))
@@ -423,6 +431,10 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
                 c = gww.void_fraction(wvel, w_label == SURFACE, gsurf.fragment_mask(wpos, d, sprm), d,
                                       sprm.turbulence())
                 notes.append(("whitewater", "void fraction estimated: no nappe.json"))
+            if np.any(c_imp > 0):
+                c = np.maximum(c, c_imp)
+                notes.append(("whitewater", f"the plunge point's air on {int(np.count_nonzero(c_imp > 1e-3))} "
+                                            f"pool particles"))
             P, c3 = gsurf.span_particles(wpos, wvel, wid, d, depth, sprm, seed, values=c)
         else:
             P = gsurf.span_particles(wpos, wvel, wid, d, depth, sprm, seed)
@@ -553,7 +565,7 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
         lo, hi = np.minimum(lo, b[0::2]), np.maximum(hi, b[1::2])
     fluid_lo, fluid_hi = lo.copy(), hi.copy()
     s_layer, s_bodies, ground = _structure(data, walls, "structure" in layers, depth, d, pos[water],
-                                           structure_params)
+                                           structure_params, side_walls=camera is None and view == "eye")
     if s_layer is not None:
         meshes.insert(0, s_layer)
     if ground is None:
@@ -564,7 +576,7 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
         z = np.abs(s_layer.points[:, 2]).max()
         lo[2], hi[2] = min(lo[2], -z), max(hi[2], z)
     if camera is None:
-        pool = pool_outline(walls) if view == "pool" else None
+        pool = pool_outline(walls) if view in ("pool", "eye") else None
         camera = view_camera(view, data, s_bodies, ground, fluid_lo, fluid_hi, lo, hi, aspect=aspect,
                              pool=pool)
     cam = camera
@@ -575,7 +587,16 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
 
 
 #: the named views of :func:`view_camera`
-VIEWS = ("jet", "all", "pool")
+VIEWS = ("jet", "all", "pool", "eye")
+#: the eye view's camera height over the bank, as a share of the height of the falling water's
+#: top (the water over the crest) above it: a person's eye, 1.6 m, by a weir 4.8 m high, this
+#: scene's 0.6 m weir at a Froude scale of 1:8 (0.2 m); the lip of the weir is seen from below
+EYE_HEIGHT = 1.0 / 3.0
+#: the eye view stands this share of the fall (the falling water's top above the bank)
+#: downstream of the pool's end (its sill), on the bank
+EYE_BACK = 0.45
+#: the eye view stands this share of the slab's depth to the +z side of the channel's middle
+EYE_SIDE = 0.2
 #: backgrounds of :func:`build_scene`
 BACKGROUNDS = ("daylight", "checker")
 #: the jet view frames the fluid faster than this fraction of the JET_PERCENTILE-th percentile
@@ -584,7 +605,7 @@ JET_SPEED_FRACTION = 0.25
 JET_PERCENTILE = 99.0
 
 
-def _structure(data, walls, draw: bool, depth: float, d: float, water_xy, params):
+def _structure(data, walls, draw: bool, depth: float, d: float, water_xy, params, side_walls: bool = False):
     """The structure layer (or None), its 2D bodies and the ground level (None: unknown)."""
     from .geometry import structure as gs
 
@@ -599,6 +620,8 @@ def _structure(data, walls, draw: bool, depth: float, d: float, water_xy, params
     if not draw or not bodies:
         return None, bodies, ground
     prm = params or gs.StructureParams()
+    if side_walls and prm.side_walls is None:
+        prm = replace(prm, side_walls=True)
     solids = gs.structure_solids(bodies, depth, d, ground_y=ground, water_xy=water_xy, params=prm)
     p, f, n = gs.structure_mesh(solids, crease=prm.crease)
     if not len(f):
@@ -636,7 +659,16 @@ def view_camera(view: str, data, bodies, ground_y, fluid_lo, fluid_hi, lo, hi, *
     structure and the ground. ``pool``: where the water lands: the box of the
     plunge pool's walls (``pool``, from :func:`pool_outline`), up to
     ``POOL_VIEW_RISE`` (0.5) of its length above them, where the nappe comes
-    down into it; the ``all`` view when the scene has no pool.
+    down into it; the ``all`` view when the scene has no pool. ``eye``
+    (:func:`eye_camera`): a person on the bank at the plunge pool's end
+    (its sill; without a pool, half the fall beyond the falling water),
+    ``EYE_BACK`` (0.45) of the fall farther downstream, at eye height
+    (:func:`eye_height`: ``EYE_HEIGHT``, a third of the falling water's top
+    above the bank, 1.6 m by a 4.8 m weir) and ``EYE_SIDE`` (0.2) of the
+    span off the channel's middle, looking up the channel at the falling
+    water (the fast fluid's box from the bank up, across the span) with the
+    field of view that just holds it (:func:`fit_camera`); its structure
+    has side walls instead of the back wall (:mod:`mistviz.geometry.structure`).
     """
     if view not in VIEWS:
         raise UserError(f"Unknown view {view!r}; choose from {', '.join(VIEWS)}.")
@@ -664,12 +696,78 @@ def view_camera(view: str, data, bodies, ground_y, fluid_lo, fluid_hi, lo, hi, *
         else:
             lo = np.array([fluid_lo[0], min(fluid_lo[1], lo[1]), fluid_lo[2]])
             hi = np.array(fluid_hi)
+    elif view == "eye":
+        return eye_camera(data, bodies, ground_y, fluid_lo, fluid_hi, lo, aspect=aspect, pool=pool)
     elif view == "pool" and pool is not None and len(pool):
         plo, phi = pool.min(axis=0), pool.max(axis=0)
         top = phi[1] + POOL_VIEW_RISE * (phi[0] - plo[0])
         lo = np.array([plo[0] - data["d"], plo[1], fluid_lo[2]])
         hi = np.array([phi[0] + data["d"], top, fluid_hi[2]])
     return default_camera(lo, hi, aspect=aspect)
+
+
+def _jet_box(data):
+    """(lo, hi) 2D box of the fluid faster than ``JET_SPEED_FRACTION`` of the ``JET_PERCENTILE``-th
+    percentile of its speed (the falling water), or None when fewer than ten particles are."""
+    fluid = data["kind"] == FLUID
+    speed = np.hypot(*data["vel"][fluid].T) if fluid.any() else np.zeros(0)
+    top = np.percentile(speed, JET_PERCENTILE) if len(speed) else 0.0
+    fast = speed > JET_SPEED_FRACTION * top
+    if np.count_nonzero(fast) < 10 or not top > 0:
+        return None
+    xy = data["pos"][fluid][fast]
+    return xy.min(axis=0) - data["d"], xy.max(axis=0) + data["d"]
+
+
+def fit_camera(position, lo, hi, *, aspect: float, margin: float = 1.1, min_angle: float = 20.0,
+               max_angle: float = 75.0) -> Camera:
+    """A camera at ``position`` looking at the middle of the box ``lo..hi`` (3-vectors) with the
+    smallest vertical field of view (``min_angle`` to ``max_angle`` deg) that holds the box's corners
+    at ``aspect``, times ``margin``."""
+    P = np.asarray(position, float)
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    c = 0.5 * (lo + hi)
+    f = c - P
+    f /= np.linalg.norm(f)
+    r = np.cross(f, [0.0, 1.0, 0.0])
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]) - P
+    ahead = np.maximum(corners @ f, 1e-6)
+    tv = np.max(np.abs(corners @ u) / ahead)
+    th = np.max(np.abs(corners @ r) / ahead) / aspect
+    angle = 2.0 * np.degrees(np.arctan(margin * max(tv, th)))
+    return Camera(position=tuple(float(v) for v in P), focal_point=tuple(float(v) for v in c),
+                  view_up=(0.0, 1.0, 0.0), view_angle=float(np.clip(angle, min_angle, max_angle)))
+
+
+def eye_height(data, ground_y) -> tuple[float, float]:
+    """The bank's level and the eye view's camera height (m) above it (:data:`EYE_HEIGHT`)."""
+    fluid = data["kind"] == FLUID
+    bank = float(ground_y) if ground_y is not None else float(data["pos"][:, 1].min())
+    jb = _jet_box(data)
+    top = float(jb[1][1]) if jb is not None else float(data["pos"][fluid, 1].max() if fluid.any() else bank)
+    return bank, EYE_HEIGHT * max(top - bank, data["d"])
+
+
+def eye_camera(data, bodies, ground_y, fluid_lo, fluid_hi, lo, *, aspect: float,
+               pool: np.ndarray | None = None) -> Camera:
+    """The ``eye`` view: from the bank at the plunge pool's end, at eye height, up the channel at the
+    falling water (:func:`view_camera`)."""
+    d = float(data["d"])
+    bank, h_eye = eye_height(data, ground_y)
+    jb = _jet_box(data)
+    if jb is None:
+        jlo, jhi = np.asarray(fluid_lo[:2], float), np.asarray(fluid_hi[:2], float)
+    else:
+        jlo, jhi = jb
+    fall = max(float(jhi[1]) - bank, d)
+    x_end = float(pool[:, 0].max()) if pool is not None and len(pool) else float(jhi[0]) + 0.5 * fall
+    half = 0.5 * (float(fluid_hi[2]) - float(fluid_lo[2]))
+    position = (x_end + EYE_BACK * fall, bank + h_eye, EYE_SIDE * 2.0 * half)
+    box_lo = np.array([jlo[0], bank, -half])
+    box_hi = np.array([jhi[0], jhi[1], half])
+    return fit_camera(position, box_lo, box_hi, aspect=aspect)
 
 
 def _background(name: str, ground_y: float, d: float, lo, hi) -> Background:

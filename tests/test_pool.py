@@ -299,3 +299,99 @@ def test_mist_from_the_pool_run_has_splash_classes(pool_run, tmp_path, capsys):
     pts = np.column_stack([px, np.full(len(px), level)])
     assert np.array_equal(cloud_class(r, pts), pool)                     # a splash place: its own class
     assert kind[cloud_class(r, [[px[0], level + band + 5 * cfg.d]])[0]] == "jet"   # above the band: the jet
+
+
+def plunging_pool_scene(d: float = 0.01):
+    """The quick_pool walls at ``d``, the pool at rest and a nappe in free fall from the crest's edge
+    plunging into it; returns the snapshot dict, the walls and the case's setup."""
+    cfg = resolve_case_config(fw, None, ["preset=quick_pool", f"d={d}"])
+    setup = fw.build(cfg)
+    st = setup.state
+    x_end = setup.info["x_crest_edge"]
+    y_edge = 0.55                                         # just below the crest's edge
+    s = np.arange(0.0, 0.4, 0.5 * d / 1.0)               # free fall from the crest at 1 m/s
+    nappe = np.column_stack([x_end + d + 1.0 * s, y_edge - 0.5 * 9.81 * s ** 2])
+    keep = nappe[:, 1] > setup.info["pool_sill_y"]
+    nappe, s = nappe[keep], s[keep]
+    fluid = st.kind == FLUID
+    vel = np.where(fluid[:, None], 0.0, st.vel)
+    pos = np.vstack([st.pos, nappe])
+    vel = np.vstack([vel, np.column_stack([np.ones(len(nappe)), -9.81 * s])])
+    kind = np.r_[st.kind, np.zeros(len(nappe), np.int8)]
+    label = np.r_[st.label, np.full(len(nappe), SURFACE, np.int8)]
+    data = {"pos": pos, "vel": vel, "kind": kind, "label": label, "d": d, "t": 0.0}
+    walls = {"walls": setup.walls, "ground_y": 0.0}
+    return data, walls, setup, nappe
+
+
+def test_eye_view_stands_on_the_bank_at_eye_height_and_sees_the_sheet():
+    """``--view eye``: the camera stands beyond the pool's sill on the bank (x past the sill's end,
+    inside the channel's span), a third of the falling water's top above the bank (``EYE_HEIGHT``:
+    1.6 m by a 4.8 m weir, the 0.6 m weir at 1:8), below the crest's lip (the lip seen from below),
+    and the falling water from the crest's edge to the pool, the weir's face and the pool's water are
+    in the frame; its structure has the two side walls across the span's ends."""
+    import warnings
+
+    from mistviz.backends.common import project
+    from mistviz.build import EYE_HEIGHT, build_scene, eye_height
+
+    data, walls, setup, nappe = plunging_pool_scene()
+    w, h = 1280, 720
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sc = build_scene(data, layers=("structure",), walls=walls, view="eye", aspect=w / h)
+        jet = build_scene(data, layers=("structure",), walls=walls, view="jet", aspect=w / h)
+    cam = sc.camera
+    bank, h_eye = eye_height(data, 0.0)
+    top = nappe[:, 1].max() + data["d"]
+    assert bank == 0.0 and h_eye == pytest.approx(EYE_HEIGHT * top, rel=1e-9)
+    assert cam.position[1] == pytest.approx(bank + h_eye, rel=1e-9)
+    assert 0.18 < cam.position[1] < 0.25 and cam.position[1] < 0.6          # a third of the fall, below the lip
+    assert cam.position[0] > setup.info["pool_sill_end"]
+    depth = 40 * data["d"]
+    assert abs(cam.position[2]) < 0.5 * depth
+    pts = np.column_stack([nappe, np.zeros(len(nappe))])
+    pts = np.vstack([pts, [[setup.info["x_crest_edge"], 0.3, 0.0],           # the weir's face
+                           [0.5 * (setup.info["pool_landing_x"] + setup.info["pool_sill_x"]),
+                            setup.info["pool_sill_y"], 0.0]]])               # the pool's water
+    uv, z = project(cam, pts, w, h)
+    assert np.all((uv >= 0) & (uv < [w, h])) and np.all(z > 0)
+    assert np.ptp(uv[:len(nappe), 1]) / h > 0.45                             # the fall fills the frame
+    # the side walls: solids across both span ends, none in the jet view
+    prisms = {(round(z0, 6), round(z1, 6)) for _, _, z0, z1 in sc.meshes[0].prisms}
+    inner = 0.5 * depth - 0.5 * data["d"]
+    assert (round(inner, 6), round(0.7 * depth, 6)) in prisms and (round(-0.7 * depth, 6), round(-inner, 6)) in prisms
+    assert not any(abs(z1 - inner) < 1e-9 for _, _, _, z1 in jet.meshes[0].prisms)
+
+
+def test_white_water_where_the_jet_plunges_and_none_far_from_it():
+    """The impact's void fraction (``mistviz.geometry.whitewater.impact_void_fraction``, Ihmsen et
+    al. 2012's trapped-air and kinetic-energy potentials) on the pool's water: non-zero within a few
+    particles of where the nappe meets the pool, zero in the still pool a quarter of its length
+    away, zero without a pool; the whitewater layer draws it."""
+    import warnings
+
+    from mistviz.build import build_scene, pool_outline
+    from mistviz.geometry import whitewater as W
+
+    data, walls, setup, nappe = plunging_pool_scene()
+    d = data["d"]
+    water = data["kind"] == FLUID
+    pos, vel = data["pos"][water], data["vel"][water]
+    # the pool stirred where the jet lands: the water under the plunge point moves down and out
+    x_land = nappe[-1, 0]
+    near_land = np.hypot(pos[:, 0] - x_land, pos[:, 1] - setup.info["pool_sill_y"]) < 4 * d
+    vel[near_land & (pos[:, 1] < 0)] = [0.5, -1.5]
+    c = W.impact_void_fraction(pos, vel, d, pool_outline(walls))
+    near = np.hypot(pos[:, 0] - x_land, pos[:, 1] - setup.info["pool_sill_y"]) < 3 * d
+    far = (np.abs(pos[:, 0] - x_land) > 0.15) & (pos[:, 1] < 0)
+    assert c[near].max() > 0.01 and np.count_nonzero(c[near] > 1e-3) >= 3
+    assert far.sum() > 50 and np.all(c[far] == 0.0)
+    assert np.all(c <= W.C_IMPACT + 1e-12)
+    assert not np.any(W.impact_void_fraction(pos, vel, d, None))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        stirred = dict(data, vel=data["vel"].copy())
+        stirred["vel"][np.flatnonzero(water)] = vel
+        sc = build_scene(stirred, layers=("whitewater",), walls=walls)
+    assert any(name == "whitewater" and "plunge point" in text for name, text in sc.notes)

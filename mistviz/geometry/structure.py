@@ -59,6 +59,19 @@ plane behind the jet. Columns without any solid (a gap between two
 structures) hold no water here, and a structure without basins (a lone
 step) has no back wall: its own polygons reach across the slab.
 
+Side walls
+----------
+With ``side_walls`` (the ``eye`` view's structure, :func:`mistviz.build.view_camera`) the
+channel is closed on both sides instead: two walls across the span ends, their inner
+faces ``side_wall_inset`` d inside the slab's ends (``|z| = depth/2``, where the
+water's surface and the nappe's sheet end, so the sheet's span ends run into
+concrete instead of showing a cut edge), their outer faces at the structure's
+``depth/2 + margin * depth``. Their outline (:func:`side_wall_ring`) is the convex
+hull of the structure and of the water lifted by ``side_wall_rise`` d: training walls
+from the tank past the weir and along the plunge pool to its sill, a little above the
+water everywhere, sloping down from the tank to the pool's end as a weir's wing walls
+do. The back wall is left out (the side wall behind the water is its own).
+
 Apron
 -----
 With a ground level (``ground_y``: the outflow level of ``walls.json``, or
@@ -98,6 +111,12 @@ class StructureParams:
     back_wall : close the channel behind the water where it is held (default
         true; module docstring).
     back_wall_rise : how far the back wall reaches above a basin's water (d), 2.
+    side_walls : close the channel on both sides (module docstring, "Side
+        walls"); None (default): only for the ``eye`` view, else the back
+        wall only, open to a camera on the +z side.
+    side_wall_rise : how far the side walls reach above the water (d), 3.
+    side_wall_inset : how far the side walls' inner faces lie inside the slab's
+        ends (d), 0.5.
     """
 
     margin: float = 0.2
@@ -109,6 +128,9 @@ class StructureParams:
     apron_overhang: float = 0.15
     back_wall: bool = True
     back_wall_rise: float = 2.0
+    side_walls: bool | None = None
+    side_wall_rise: float = 3.0
+    side_wall_inset: float = 0.5
 
     def __post_init__(self):
         if self.back_wall_rise < 0:
@@ -310,6 +332,26 @@ def back_wall_rings(bodies: list, d: float, water_xy: np.ndarray | None = None, 
     return rings
 
 
+def side_wall_ring(bodies: list, d: float, water_xy: np.ndarray | None = None, *,
+                   rise: float = 3.0) -> np.ndarray | None:
+    """The side walls' outline (module docstring, "Side walls"): the counter-clockwise convex
+    hull of the structure's polygons and of the water ``water_xy`` lifted by ``rise`` d; None
+    without a structure."""
+    from scipy.spatial import ConvexHull
+
+    pts = [np.asarray(ext, dtype=np.float64) for ext, _ in bodies]
+    if not pts:
+        return None
+    if water_xy is not None and len(water_xy):
+        w = np.asarray(water_xy, dtype=np.float64).reshape(-1, 2)
+        pts.append(w + [0.0, rise * d])
+    pts = np.concatenate(pts)
+    try:
+        return pts[ConvexHull(pts).vertices]                     # counter-clockwise
+    except Exception:                                            # degenerate (a line)
+        return None
+
+
 def structure_solids(bodies: list, depth: float, d: float, *, ground_y: float | None = None,
                      water_xy: np.ndarray | None = None, params: StructureParams | None = None) -> list:
     """The structure as extruded polygons ``(exterior, holes, z0, z1)`` (module docstring).
@@ -328,7 +370,12 @@ def structure_solids(bodies: list, depth: float, d: float, *, ground_y: float | 
     solids = [(np.asarray(ext, dtype=np.float64), [np.asarray(h, dtype=np.float64) for h in holes], -half, half)
               for ext, holes in bodies]
     z_front = -0.5 * depth - 0.5 * d
-    if prm.back_wall and bodies and prm.margin > 0 and z_front > -half:
+    inner = 0.5 * depth - prm.side_wall_inset * d
+    if prm.side_walls and bodies and 0.0 < inner < half:
+        ring = side_wall_ring(bodies, d, water_xy, rise=prm.side_wall_rise)
+        if ring is not None:
+            solids += [(ring, [], -half, -inner), (ring, [], inner, half)]
+    elif prm.back_wall and bodies and prm.margin > 0 and z_front > -half:
         for ring in back_wall_rings(bodies, d, water_xy, rise=prm.back_wall_rise):
             solids.append((ring, [], -half, z_front))
     if prm.apron and ground_y is not None and bodies:

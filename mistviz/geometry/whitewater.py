@@ -98,6 +98,43 @@ a whole (its correlation length, 8 d, is more than the sheet's thickness),
 so a copy's depth from the face is its particle's; a drop of a fragment
 takes the mean of its ligament's.
 
+Where the jet plunges (:func:`impact_void_fraction`)
+---------------------------------------------------
+A jet that plunges into a pool drags air in at the plunge point: the
+inducted air goes down with the jet's shear layer as a bubble plume under
+the impact and rises again around it, so the pool is white about the plunge
+point and clear away from it (Ervine and Falvey 1987; Chanson 1997). The
+resolved pool has no air; where it is taken in follows from the particles'
+own flow, as in Ihmsen, Akinci, Akinci and Teschner 2012 ("Unified spray,
+foam and bubbles for particle-based fluids", The Visual Computer 28,
+669-677), whose potentials for diffuse material are kept, on the water of
+the pool only (the particles inside the plunge pool's walls' box, up to
+``IMPACT_RISE`` d above their top):
+
+* trapped air, ``I_ta = sum_j |v_ij| (1 - v^_ij . x^_ij) W(x_ij)`` over the
+  neighbours within ``h = 2 d``, ``W = 1 - |x_ij| / h``: water running
+  into other water (the jet's fast particles into the pool's slow ones,
+  ``v^_ij . x^_ij < 0``) folds air in, water moving apart does not;
+* kinetic energy per unit mass, ``E_k = |v|^2 / 2``: a slow pool that
+  shears does not entrain;
+* each clamped to [0, 1] by ``Phi(I, tau_min, tau_max) = (min(I, tau_max) -
+  min(I, tau_min)) / (tau_max - tau_min)``, thresholds ``IMPACT_TA`` (1 to
+  4 m/s) and ``IMPACT_EK`` (0.5 to 3 J/kg: 1 to 2.4 m/s). The jet lands at
+  3.3 m/s; the quick_pool run's pool (t = 1.86 s) runs at 0.5 to 0.75 m/s
+  in the mean away from the plunge point, its ``I_ta`` 0.6 m/s in the
+  median and 1.5 m/s at the 90th percentile: below both lower thresholds,
+  that water stays clear;
+
+and the void fraction ``C = C_IMPACT Phi_ta Phi_k`` (Ihmsen's rate of
+generation, ``Phi_k Phi_ta`` per step), averaged over the neighbours within
+``IMPACT_SMOOTH`` (3) d with the weight ``W``: the bubbles of one frame
+stand for those taken in over their rise time, which the flow of one moment
+does not hold, so each particle's air is spread over its neighbourhood, the
+size of a bubble plume's eddies. ``C_IMPACT`` = 0.3 is the void fraction of
+the bubbly layer just under a plunge point (0.2 to 0.5 in plunging-jet
+measurements, Chanson 1997; a look parameter here, not one measured on
+this run). The value joins the nappe model's (the larger of the two).
+
 Across the jet the optical depth is then ``1.5 Q_ext / d_b 2 phi int_0^inf C
 (1 - C) dn`` (:func:`nappe_optical_depth`): at the quick preset (Tu = 1.5 %,
 Tu_i = 0.93 %, breakup at 2 m of fall, beyond its 0.56 m) none down to
@@ -280,3 +317,80 @@ def nappe_optical_depth(nappe: dict, bubble_d: float = BUBBLE_D) -> np.ndarray:
     st = nappe_stations(nappe)
     I = np.array([_profile_tables(st, j, bubble_d=bubble_d)[1][-1] for j in range(len(st["s"]))])
     return 1.5 * Q_EXT / bubble_d * 2.0 * I
+
+
+# --------------------------------------------------------------------------- where the jet plunges
+C_IMPACT = 0.3                 #: void fraction of the bubbly layer just under a plunge point
+IMPACT_TA = (1.0, 4.0)         #: m/s, trapped-air thresholds (Ihmsen et al. 2012's tau_ta)
+IMPACT_EK = (0.5, 3.0)        #: J/kg, kinetic-energy thresholds (tau_k)
+IMPACT_H = 2.0                 #: d, the potentials' neighbourhood
+IMPACT_SMOOTH = 3.0            #: d, the neighbourhood the air of one frame is spread over
+IMPACT_RISE = 10.0             #: d, the pool's water reaches this far above its walls' top
+
+
+def clamp(i, tau_min: float, tau_max: float) -> np.ndarray:
+    """Ihmsen et al.'s ``Phi(I, tau_min, tau_max)``: 0 below ``tau_min``, 1 above ``tau_max``, linear
+    between."""
+    i = np.asarray(i, dtype=np.float64)
+    return (np.minimum(i, tau_max) - np.minimum(i, tau_min)) / (tau_max - tau_min)
+
+
+def trapped_air(pos: np.ndarray, vel: np.ndarray, d: float, h: float = IMPACT_H) -> np.ndarray:
+    """(N,) Ihmsen et al. 2012's trapped-air potential ``sum_j |v_ij| (1 - v^_ij . x^_ij) W(x_ij)``
+    (m/s; module docstring, "Where the jet plunges"), neighbours within ``h`` d."""
+    from scipy.spatial import cKDTree
+
+    pos = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
+    vel = np.asarray(vel, dtype=np.float64).reshape(-1, 2)
+    out = np.zeros(len(pos))
+    if len(pos) < 2:
+        return out
+    r = h * d
+    pairs = cKDTree(pos).query_pairs(r, output_type="ndarray")
+    if not len(pairs):
+        return out
+    i, j = pairs[:, 0], pairs[:, 1]
+    x = pos[i] - pos[j]
+    v = vel[i] - vel[j]
+    dist = np.hypot(x[:, 0], x[:, 1])
+    speed = np.hypot(v[:, 0], v[:, 1])
+    cos = (x * v).sum(1) / np.maximum(dist * speed, 1e-300)
+    term = speed * (1.0 - cos) * np.maximum(1.0 - dist / r, 0.0)
+    np.add.at(out, i, term)
+    np.add.at(out, j, term)               # symmetric: v_ji . x_ji = v_ij . x_ij
+    return out
+
+
+def impact_void_fraction(pos: np.ndarray, vel: np.ndarray, d: float, pool: np.ndarray | None, *,
+                         c_max: float = C_IMPACT, ta=IMPACT_TA, ek=IMPACT_EK,
+                         smooth: float = IMPACT_SMOOTH, rise: float = IMPACT_RISE) -> np.ndarray:
+    """(N,) the void fraction of the water ``pos``/``vel`` (N, 2) where the jet plunges into the pool
+    (module docstring, "Where the jet plunges"); ``pool``: (P, 2) points of the pool's walls
+    (:func:`mistviz.build.pool_outline`), None: no pool, all zero."""
+    pos = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
+    vel = np.asarray(vel, dtype=np.float64).reshape(-1, 2)
+    out = np.zeros(len(pos))
+    if pool is None or not len(pool) or not len(pos):
+        return out
+    plo, phi = np.min(pool, axis=0), np.max(pool, axis=0)
+    inpool = ((pos[:, 0] >= plo[0]) & (pos[:, 0] <= phi[0]) & (pos[:, 1] >= plo[1])
+              & (pos[:, 1] <= phi[1] + rise * d))
+    idx = np.flatnonzero(inpool)
+    if len(idx) < 2:
+        return out
+    p, v = pos[idx], vel[idx]
+    g = clamp(trapped_air(p, v, d), *ta) * clamp(0.5 * (v[:, 0] ** 2 + v[:, 1] ** 2), *ek)
+    from scipy.spatial import cKDTree
+
+    r = smooth * d
+    pairs = cKDTree(p).query_pairs(r, output_type="ndarray")
+    num, den = g.copy(), np.ones(len(p))
+    if len(pairs):
+        i, j = pairs[:, 0], pairs[:, 1]
+        w = np.maximum(1.0 - np.hypot(*(p[i] - p[j]).T) / r, 0.0)
+        np.add.at(num, i, w * g[j])
+        np.add.at(num, j, w * g[i])
+        np.add.at(den, i, w)
+        np.add.at(den, j, w)
+    out[idx] = c_max * num / den
+    return out
