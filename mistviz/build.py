@@ -594,7 +594,7 @@ VIEWS = ("jet", "all", "pool", "eye")
 EYE_HEIGHT = 1.0 / 3.0
 #: the eye view stands this share of the fall (the falling water's top above the bank)
 #: downstream of the pool's end (its sill), on the bank
-EYE_BACK = 0.45
+EYE_BACK = 1.0
 #: the eye view stands this share of the slab's depth to the +z side of the channel's middle
 EYE_SIDE = 0.2
 #: backgrounds of :func:`build_scene`
@@ -741,13 +741,32 @@ def fit_camera(position, lo, hi, *, aspect: float, margin: float = 1.1, min_angl
                   view_up=(0.0, 1.0, 0.0), view_angle=float(np.clip(angle, min_angle, max_angle)))
 
 
-def eye_height(data, ground_y) -> tuple[float, float]:
-    """The bank's level and the eye view's camera height (m) above it (:data:`EYE_HEIGHT`)."""
+def fall_top(data, pool: np.ndarray | None = None) -> float:
+    """The falling water's top (m): the highest water within 2 d of the plunge pool's back (the
+    weir's face, where the nappe leaves the crest), else the top of the fast fluid
+    (:func:`_jet_box`), else of all the fluid."""
     fluid = data["kind"] == FLUID
-    bank = float(ground_y) if ground_y is not None else float(data["pos"][:, 1].min())
+    pos, d = data["pos"][fluid], float(data["d"])
+    if pool is not None and len(pool) and len(pos):
+        x_face = float(np.min(pool[:, 0]))
+        near = np.abs(pos[:, 0] - x_face) <= 2.0 * d
+        if near.any():
+            return float(pos[near, 1].max()) + 0.5 * d
     jb = _jet_box(data)
-    top = float(jb[1][1]) if jb is not None else float(data["pos"][fluid, 1].max() if fluid.any() else bank)
-    return bank, EYE_HEIGHT * max(top - bank, data["d"])
+    if jb is not None:
+        return float(jb[1][1])
+    return float(pos[:, 1].max()) if len(pos) else float(data["pos"][:, 1].max())
+
+
+def eye_height(data, ground_y, pool: np.ndarray | None = None) -> tuple[float, float]:
+    """The bank's level and the eye view's camera height (m) above it: :data:`EYE_HEIGHT` of the
+    falling water's top (:func:`fall_top`) above the bank: the plunge pool's rim (its walls' top,
+    the sill's crest), else the ground (``ground_y``)."""
+    if pool is not None and len(pool):
+        bank = float(np.max(pool[:, 1]))
+    else:
+        bank = float(ground_y) if ground_y is not None else float(data["pos"][:, 1].min())
+    return bank, EYE_HEIGHT * max(fall_top(data, pool) - bank, float(data["d"]))
 
 
 def eye_camera(data, bodies, ground_y, fluid_lo, fluid_hi, lo, *, aspect: float,
@@ -755,18 +774,22 @@ def eye_camera(data, bodies, ground_y, fluid_lo, fluid_hi, lo, *, aspect: float,
     """The ``eye`` view: from the bank at the plunge pool's end, at eye height, up the channel at the
     falling water (:func:`view_camera`)."""
     d = float(data["d"])
-    bank, h_eye = eye_height(data, ground_y)
+    bank, h_eye = eye_height(data, ground_y, pool)
+    top = fall_top(data, pool)
+    fall = max(top - bank, d)
     jb = _jet_box(data)
     if jb is None:
         jlo, jhi = np.asarray(fluid_lo[:2], float), np.asarray(fluid_hi[:2], float)
     else:
         jlo, jhi = jb
-    fall = max(float(jhi[1]) - bank, d)
-    x_end = float(pool[:, 0].max()) if pool is not None and len(pool) else float(jhi[0]) + 0.5 * fall
+    has_pool = pool is not None and len(pool)
+    x_face = float(np.min(pool[:, 0])) if has_pool else float(jlo[0])
+    x_end = float(np.max(pool[:, 0])) if has_pool else float(jhi[0]) + 0.5 * fall
     half = 0.5 * (float(fluid_hi[2]) - float(fluid_lo[2]))
     position = (x_end + EYE_BACK * fall, bank + h_eye, EYE_SIDE * 2.0 * half)
-    box_lo = np.array([jlo[0], bank, -half])
-    box_hi = np.array([jhi[0], jhi[1], half])
+    # the fall: from the crest's lip down to the bank, from the face to where it lands
+    box_lo = np.array([x_face - 3.0 * d, bank, -half])
+    box_hi = np.array([max(min(float(jhi[0]), x_end - 0.1 * fall), x_face + 0.3 * fall), top + 3.0 * d, half])
     return fit_camera(position, box_lo, box_hi, aspect=aspect)
 
 

@@ -342,8 +342,13 @@ def test_eye_view_stands_on_the_bank_at_eye_height_and_sees_the_sheet():
         sc = build_scene(data, layers=("structure",), walls=walls, view="eye", aspect=w / h)
         jet = build_scene(data, layers=("structure",), walls=walls, view="jet", aspect=w / h)
     cam = sc.camera
-    bank, h_eye = eye_height(data, 0.0)
-    top = nappe[:, 1].max() + data["d"]
+    from mistviz.build import pool_outline
+
+    bank, h_eye = eye_height(data, 0.0, pool_outline(walls))
+    water = data["pos"][data["kind"] == FLUID]
+    at_face = np.abs(water[:, 0] - setup.info["x_crest_edge"]) <= 2 * data["d"]
+    top = water[at_face, 1].max() + 0.5 * data["d"]                         # the nappe leaving the crest
+    assert top == pytest.approx(0.555)
     assert bank == 0.0 and h_eye == pytest.approx(EYE_HEIGHT * top, rel=1e-9)
     assert cam.position[1] == pytest.approx(bank + h_eye, rel=1e-9)
     assert 0.18 < cam.position[1] < 0.25 and cam.position[1] < 0.6          # a third of the fall, below the lip
@@ -385,7 +390,7 @@ def test_white_water_where_the_jet_plunges_and_none_far_from_it():
     c = W.impact_void_fraction(pos, vel, d, pool_outline(walls))
     near = np.hypot(pos[:, 0] - x_land, pos[:, 1] - setup.info["pool_sill_y"]) < 3 * d
     far = (np.abs(pos[:, 0] - x_land) > 0.15) & (pos[:, 1] < 0)
-    assert c[near].max() > 0.01 and np.count_nonzero(c[near] > 1e-3) >= 3
+    assert c[near].max() > 0.05 * W.C_IMPACT and np.count_nonzero(c[near] > 1e-3) >= 3
     assert far.sum() > 50 and np.all(c[far] == 0.0)
     assert np.all(c <= W.C_IMPACT + 1e-12)
     assert not np.any(W.impact_void_fraction(pos, vel, d, None))

@@ -130,10 +130,13 @@ generation, ``Phi_k Phi_ta`` per step), averaged over the neighbours within
 ``IMPACT_SMOOTH`` (3) d with the weight ``W``: the bubbles of one frame
 stand for those taken in over their rise time, which the flow of one moment
 does not hold, so each particle's air is spread over its neighbourhood, the
-size of a bubble plume's eddies. ``C_IMPACT`` = 0.3 is the void fraction of
-the bubbly layer just under a plunge point (0.2 to 0.5 in plunging-jet
-measurements, Chanson 1997; a look parameter here, not one measured on
-this run). The value joins the nappe model's (the larger of the two).
+size of a bubble plume's eddies. ``C_IMPACT`` = 0.1 is a look parameter,
+not one measured on this run: the bubbly layer just under a plunge point
+holds 0.2 to 0.5 of air (plunging-jet measurements, Chanson 1997), but a
+frame's potentials, spread over 3 d, reach 0.3 of ``C_IMPACT`` at most (the
+quick_pool run at t = 1.86 s) and the medium fills the whole span; at 0.3
+the raster drew the pool as an opaque white bank across the channel. The
+value joins the nappe model's (the larger of the two).
 
 Across the jet the optical depth is then ``1.5 Q_ext / d_b 2 phi int_0^inf C
 (1 - C) dn`` (:func:`nappe_optical_depth`): at the quick preset (Tu = 1.5 %,
@@ -320,7 +323,7 @@ def nappe_optical_depth(nappe: dict, bubble_d: float = BUBBLE_D) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- where the jet plunges
-C_IMPACT = 0.3                 #: void fraction of the bubbly layer just under a plunge point
+C_IMPACT = 0.1                 #: void fraction of the bubbly layer just under a plunge point
 IMPACT_TA = (1.0, 4.0)         #: m/s, trapped-air thresholds (Ihmsen et al. 2012's tau_ta)
 IMPACT_EK = (0.5, 3.0)        #: J/kg, kinetic-energy thresholds (tau_k)
 IMPACT_H = 2.0                 #: d, the potentials' neighbourhood
