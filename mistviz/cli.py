@@ -4,7 +4,7 @@ Commands
 --------
 ``render RUN_DIR --out IMAGE.png [--frame N|last] [--backend raster|povray]
 [--width W --height H] [--layers structure outline slab surface whitewater beads mist] [--look default|paper|glassy] [--mist MIST.npz]
-[--view jet|all|pool | --camera CAMERA.toml] [--background daylight|checker]
+[--view jet|all|pool|eye | --camera CAMERA.toml] [--background daylight|checker]
 [--quality draft|final] [--timeout S]``
     one still of one frame of a run folder (``mistviz.build.scene_for_run``);
     the POV-Ray backend also leaves its scene folder ``IMAGE_pov/`` beside it.
@@ -18,7 +18,9 @@ Commands
 ``--layers`` with no names draws the background only. ``--view`` picks a
 named framing (``mistviz.build.view_camera``: ``jet``, the default, the
 falling water from the crest to where it lands; ``all``, the whole scene;
-``pool``, the plunge pool where the nappe lands, ``all`` without one);
+``pool``, the plunge pool where the nappe lands, ``all`` without one;
+``eye``, from the bank at the pool's end at eye height up the channel,
+between side walls, at the falling water, the demo's);
 ``--camera`` reads the numbers of a camera from a TOML file
 (``mistviz.build.load_camera``: ``position``, ``focal_point``, ``view_up``,
 ``view_angle``). A movie keeps one camera for all its frames, that of the

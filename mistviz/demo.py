@@ -3,12 +3,15 @@
 ``falling-water demo --out DIR`` (and ``make demo``, which adds the
 raster-against-POV-Ray comparison of the repository's gallery):
 
-1. ``falling-water run falling_water --out DIR/run --set preset=quick``
-   (MPS, d = 1 cm; the run writes ``breakup.json`` when it ends);
+1. ``falling-water run falling_water --out DIR/run --set preset=quick_pool``
+   (MPS, d = 1 cm, the nappe landing in a plunge pool drained over a sill;
+   the run writes ``breakup.json`` and ``nappe.json`` when it ends);
 2. ``falling-water mist --out DIR/run --from-run DIR/run`` (the SPS mist
    clouds of the run's births);
-3. ``falling-water render DIR/run --backend raster`` and ``--backend
-   povray --quality draft`` (1280 x 720 stills of the last frame).
+3. ``falling-water render DIR/run --view eye --backend raster`` and
+   ``--backend povray --quality draft`` (1280 x 720 stills of the last
+   frame, seen from the bank at the pool's end at eye height, up the
+   channel between its side walls at the weir).
 
 A finished run in ``DIR/run`` is reused, an interrupted one resumed;
 ``--fresh`` starts over; ``--quick`` makes a tiny run (seconds) and small
@@ -26,6 +29,8 @@ import time
 from pathlib import Path
 
 WIDTH, HEIGHT = 1280, 720
+PRESET = "quick_pool"
+VIEW = "eye"
 QUICK_SETS = ["t_end=0.3", "output_dt=0.05"]
 
 
@@ -66,7 +71,7 @@ def demo(out: Path, *, run: Path | None = None, quick: bool = False, fresh: bool
     out.mkdir(parents=True, exist_ok=True)
     w, h = (320, 180) if quick else (WIDTH, HEIGHT)
     t0 = time.perf_counter()
-    sets = ["--set", "preset=quick"] + [x for s in (QUICK_SETS if quick else []) for x in ("--set", s)]
+    sets = ["--set", f"preset={PRESET}"] + [x for s in (QUICK_SETS if quick else []) for x in ("--set", s)]
     from sim.io import CHECKPOINT_FILE, run_finished
 
     if not run_finished(run):
@@ -75,7 +80,7 @@ def demo(out: Path, *, run: Path | None = None, quick: bool = False, fresh: bool
     mist_sets = ["--set", "n_mist=100"] if quick else []
     _run([py, "-m", "sim", "mist", "--out", run, "--from-run", run, "--quiet", *mist_sets])
     tag = "_quick" if quick else ""
-    common = ["--frame", "last", "--width", str(w), "--height", str(h)]
+    common = ["--frame", "last", "--view", VIEW, "--width", str(w), "--height", str(h)]
     stills = [out / f"falling_water_raster{tag}.png"]
     _run([py, "-m", "mistviz", "render", run, "--backend", "raster", "--out", stills[0], *common])
     if shutil.which("povray"):

@@ -1,5 +1,8 @@
 """`make demo`'s script at a tiny size: every stage runs and the stills show water.
 
+The run is the plunge-pool scene (``preset = "quick_pool"``, ``pool = "basin"`` in its run.toml)
+and the stills are rendered with ``--view eye``.
+
 Checks (tolerances): both stills exist at the asked size; each differs from
 its background-only render on more than 2 % of the pixels (the water and
 mist are drawn); the two backends agree on the background (SSIM > 0.9,
@@ -25,6 +28,10 @@ def test_demo_quick_pipeline(tmp_path):
     from mistviz.backends.common import read_png
 
     assert set(json.loads((run / "breakup.json").read_text())) >= {"U_s", "theta", "x_fws"}
+    # the demo's run lands in the plunge pool (preset quick_pool) and its stills use the eye view
+    toml = (run / "run.toml").read_text()
+    assert re.search(r'^pool = "basin"', toml, re.M) and re.search(r'^preset = "quick_pool"', toml, re.M)
+    assert "--view eye" in r.stdout
     with np.load(run / "mist.npz") as z:
         assert z["front"].shape[1] == 100
     for name in ("raster", "povray"):
