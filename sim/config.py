@@ -259,16 +259,37 @@ class SolverConfig(Config):
       thrown at them, their extrapolated pressure; with walls as PPE
       unknowns (``ppe``, the textbook form) the discrete wall rows are not
       consistent with hydrostatics and the tank blew up.
-    - ``ppe_source = "mixed"``, ``ppe_gamma = 0.01`` (Tanaka and Masunaga
-      2010): ``standard`` (density only) blows up with the consistent
-      gradient, ``higher_order`` gives 38 % hydrostatic error; larger gamma
-      (0.05, 0.2) made the tank unstable sooner.
+    - ``ppe_source = "mixed"`` (Tanaka and Masunaga 2010): ``standard``
+      (density only) blows up with the consistent gradient,
+      ``higher_order`` gives 38 % hydrostatic error.
+    - Every relaxation is a rate, not a fraction per step, so that at fixed
+      physics the result does not depend on the step (the two constraints of
+      the pressure equation relaxed as in Baumgarte 1972): ``ppe_tau = 0.1
+      s``, the relaxation time of the density error (the density weight of
+      the mixed source is ``gamma = h / ppe_tau``, 0.01 at ``h = 1e-3`` s as
+      chosen before by the tank at rest, where 0.05 and 0.2 made it
+      unstable sooner); ``div_tau = 1e-3`` s, the relaxation time of the
+      divergence a step leaves to the next (a step at or above it removes
+      that divergence at once, as the projection always did; a shorter step
+      removes the share ``dt / div_tau``, and its density target with it);
+      ``repulsion_stiffness = 2e5`` 1/s^2, below. Measured on the forced
+      still tank of ``tests/test_turbulence.py`` (d = 2 cm, Tu = 5 %):
+      ``std(u) / (Tu U)`` stays at 1.28-1.36 from dt = 1e-3 to 5e-5 s, where
+      with the fractions per step it grew from 1.29 to 4.7
+      (``benchmarks/bench_dt_convergence.py``, ``docs/solver-convergence.md``):
+      the divergence removed whole at every step re-projects each step's
+      residual divergence, a velocity kick of a size that does not shrink
+      with the step, and with it the density correction's kick.
     - ``collision_dist = 0.8`` (not Koshizuka's 0.5): the consistent
       gradient has no repulsive part, so approaching pairs must be stopped
       earlier; at 0.5 a dam break at Courant 0.3-0.5 blew up, at 0.8 it runs.
-    - ``repulsion_dist = 0.9``, ``repulsion = 0.2``: pairs closer than 0.9 d
-      are pushed apart (0.2 of the deficit per step); without it water
-      entered the floor of a dam break.
+    - ``repulsion_dist = 0.9``, ``repulsion_stiffness = 2e5`` 1/s^2: pairs
+      closer than 0.9 d are pushed apart by an acceleration of that many
+      m/s^2 per metre of deficit (a spring of period 14 ms; at dt = 1e-3 s
+      the 0.2 of the deficit per step chosen before); without it water
+      entered the floor of a dam break. The collision model is an impulse
+      per event (the approach speed of a pair becomes ``-restitution`` times
+      itself), so it has no rate to write.
     - ``beta = 0.97``, ``asym = 0.2``, ``beta_min = 0.8``, ``iso_neighbours
       = 1``: a flat surface one particle thick, no interior particle
       flagged (margins measured in ``tests/test_classify.py``).
@@ -303,7 +324,9 @@ class SolverConfig(Config):
       of it.
     - ``ppe_alpha = 4.5e-10`` 1/Pa (water, Ikeda et al. 2001): keeps the
       PPE positive definite for a closed region without changing the
-      pressure measurably.
+      pressure measurably. It acts on the change of the pressure over the
+      step (``alpha (p - p^n) / dt^2``, :mod:`sim.kernels.ppe`), which does
+      not depend on the step at rest.
     - ``Tu = 0``: no turbulence model, the laminar scheme. With ``Tu > 0``
       the SPS eddy viscosity (Gotoh, Shibahara and Sakai 2001; Smagorinsky
       constant ``sps_cs``, 0.1 as in large-eddy simulations of shear flows,
@@ -311,6 +334,13 @@ class SolverConfig(Config):
       the region that :meth:`turbulence_forcing` names
       (:mod:`sim.kernels.turbulence`); a case without such a region refuses
       ``Tu > 0``.
+
+    References
+    ----------
+    M. Tanaka and T. Masunaga, Stabilization and smoothing of pressure in MPS
+    method by quasi-compressibility, J. Comput. Phys. 229 (2010) 4279-4290.
+    J. Baumgarte, Stabilization of constraints and integrals of motion in
+    dynamical systems, Comput. Methods Appl. Mech. Eng. 1 (1972) 1-16.
     """
 
     d: float = param(0.01, "m", "particle diameter (lattice spacing l0)", min=0.0, min_exclusive=True)
@@ -332,7 +362,10 @@ class SolverConfig(Config):
     asym: float = param(0.2, "", "surface also needs |sum w r_ij| / (l0 sum w) above this", min=0.0)
     iso_neighbours: int = param(1, "", "isolated when at most this many fluid neighbours within re_n", min=0)
     ppe_source: str = param("mixed", "", "PPE source term", choices=("standard", "mixed", "higher_order"))
-    ppe_gamma: float = param(0.01, "", "weight of the density term in the mixed source", min=0.0, max=1.0)
+    ppe_tau: float = param(0.1, "s", "relaxation time of the density error in the PPE source (gamma = h / ppe_tau)",
+                           min=0.0, min_exclusive=True)
+    div_tau: float = param(1e-3, "s", "relaxation time of the divergence a step leaves to the next "
+                           "(0: removed at every step)", min=0.0)
     gradient: str = param("corrected", "", "pressure gradient model", choices=("standard", "corrected", "cmps"))
     ppe_tol: float = param(1e-4, "", "relative residual of the PPE solve", min=0.0, min_exclusive=True, max=0.1)
     ppe_maxiter: int = param(1000, "", "iteration cap of the PPE solve", min=1)
@@ -349,7 +382,8 @@ class SolverConfig(Config):
     restitution: float = param(0.2, "", "restitution coefficient of the collision model", min=0.0, max=1.0)
     collision_dist: float = param(0.8, "d", "collision distance, in d", min=0.0, max=1.0)
     repulsion_dist: float = param(0.9, "d", "pairs closer than this are pushed apart (0: off)", min=0.0, max=1.0)
-    repulsion: float = param(0.2, "", "fraction of the spacing deficit restored per step", min=0.0, max=1.0)
+    repulsion_stiffness: float = param(2e5, "1/s^2", "acceleration of the pair repulsion per metre of spacing "
+                                       "deficit", min=0.0)
     Tu: float = param(0.0, "", "turbulence intensity u'/U of the approach flow (0: laminar, no turbulence model)",
                       min=0.0, max=0.5)
     sps_cs: float = param(0.1, "", "Smagorinsky constant of the SPS eddy viscosity (acts when Tu > 0)",

@@ -18,7 +18,9 @@ one method of :class:`MPSScheme`:
 4. (:meth:`~MPSScheme._pressure_system`) ``n*`` at ``r*``; Dirichlet
    particles (``p = 0``): fluid labelled surface or isolated by the shared
    classifier at ``r*`` (:func:`sim.classify.classify_density`, the same
-   pass); the source (:data:`sim.kernels.ppe.SOURCES`);
+   pass); the source (:data:`sim.kernels.ppe.SOURCES`), its divergence and
+   density error relaxed over the times ``div_tau`` and ``ppe_tau``
+   (:meth:`~MPSScheme.relaxation`), not by a share per step;
 5. (:meth:`~MPSScheme._solve`) PPE (:mod:`sim.kernels.ppe`) over the fluid
    (``mirror`` walls: ghost pressures ``p_i + rho g . r_ij``, a Neumann condition) or over fluid and
    walls (``ppe`` walls), dummies excluded, by CG warm-started from
@@ -29,7 +31,8 @@ one method of :class:`MPSScheme`:
 6. (:meth:`~MPSScheme._correct`) ``u^{n+1} = u* - dt/rho <grad p>``,
    ``r^{n+1} = r* - dt^2/rho <grad p>`` (gradient model ``gradient``,
    :data:`sim.kernels.operators.GRADIENTS`), then the pair repulsion below
-   ``repulsion_dist d``;
+   ``repulsion_dist d`` (a spring of stiffness ``repulsion_stiffness``,
+   :meth:`~MPSScheme.repulsion_share`);
 7. (:meth:`~MPSScheme._classify_end`) classification at ``r^{n+1}`` (over the
    pairs at ``r*`` while they hold every pair within reach, else the lists) and the
    isolation bookkeeping, ``state.n``, ``state.p`` (walls: extrapolated from their fluid neighbours),
@@ -53,6 +56,8 @@ dam-break front runs 10-20 % ahead of Martin and Moyce.
 References
 ----------
 S. Koshizuka and Y. Oka, Nucl. Sci. Eng. 123 (1996) 421-434.
+M. Tanaka and T. Masunaga, J. Comput. Phys. 229 (2010) 4279-4290.
+J. Baumgarte, Comput. Methods Appl. Mech. Eng. 1 (1972) 1-16.
 """
 
 from __future__ import annotations
@@ -293,7 +298,7 @@ class MPSScheme:
         -----
         The depth bound is empirical. A lattice tank at rest under this
         scheme (corrected gradient, mirror walls, the mixed source of Tanaka
-        and Masunaga 2010 with ``gamma = 0.01`` relaxed over this step) stays
+        and Masunaga 2010 with ``gamma = h / ppe_tau = 0.01`` at 1e-3 s) stays
         at rest for ``dt sqrt(g (H + 23 d)) / d`` below 0.23 and starts to
         move after 1-3 s above it, its kinetic energy then growing tenfold
         in 0.2-0.3 s; the limit was measured by bisection over ``dt_max`` on
@@ -513,6 +518,54 @@ class MPSScheme:
             info["collisions"] = int(hits)
         return u_star, r_star
 
+    # ------------------------------------------------------------------ rates of the stabilisers
+    def relaxation(self, dt: float, h: float) -> tuple[float, float]:
+        """``(carry, gamma)`` of a step ``dt`` (stable step ``h``): the PPE's two relaxations as rates.
+
+        The pressure equation enforces two constraints, a velocity field
+        without divergence and the reference density. Each is relaxed
+        over a time, not by a fraction per step (the constraint
+        stabilisation of Baumgarte 1972, here of first order each):
+
+        - ``carry = max(0, 1 - dt / div_tau)`` (0 when ``div_tau = 0``): the
+          share of the divergence the last step left (its velocity's
+          divergence at ``r*``, the error of the discrete projection and
+          the repulsion's kick) that this step keeps. The source takes the
+          divergence of ``u* - carry u^n``: a step at or above ``div_tau``
+          removes the whole divergence (Tanaka and Masunaga's source); a
+          shorter one removes the share ``dt / div_tau``, so that the
+          projection's error, removed whole, does not come back as a
+          velocity kick of a size independent of the step at every step.
+        - ``gamma = min(1, h / ppe_tau) (1 - carry)``: the density term's
+          weight. ``h / ppe_tau`` makes the divergence it asks for,
+          ``(n* - n0) / (n0 ppe_tau)``, independent of the step; the factor
+          ``1 - carry`` lets that target in at the rate the divergence is
+          relaxed, without which the correction's kick, no longer removed by
+          the next step, would add up over the steps like a force growing as
+          ``1 / dt``.
+
+        At steps of at least ``div_tau`` (1e-3 s by default) this is the
+        scheme with ``gamma = h / ppe_tau`` (0.01 at 1e-3 s); the forced
+        still tank of ``tests/test_turbulence.py`` then gives the same
+        velocity spread from 1e-3 to 5e-5 s (``docs/solver-convergence.md``).
+        """
+        cfg = self.cfg
+        carry = max(0.0, 1.0 - dt / cfg.div_tau) if cfg.div_tau > 0 else 0.0
+        return carry, min(1.0, h / cfg.ppe_tau) * (1.0 - carry)
+
+    def repulsion_share(self, dt: float) -> float:
+        """The share of the spacing deficit the pair repulsion restores in a step of ``dt``:
+        ``min(1, repulsion_stiffness dt^2)``.
+
+        The kick ``share (dist - r) / dt`` stays in the velocity, so the
+        repulsion is a spring of stiffness ``repulsion_stiffness`` (1/s^2, an
+        acceleration per metre of deficit): the same force at every step,
+        where a fixed share per step is a spring that stiffens as ``1 /
+        dt^2``. 2e5 1/s^2 is the 0.2 per step of 1e-3 s chosen against the
+        dam break.
+        """
+        return min(1.0, self.cfg.repulsion_stiffness * dt * dt)
+
     # ------------------------------------------------------------------ 4. the pressure system
     def _pressure_system(self, state: ParticleState, pairs: PairsAtStar, u_star, r_star, dt: float,
                          h: float) -> PressureSystem:
@@ -525,7 +578,9 @@ class MPSScheme:
         pressure is then the same for every ``dt`` (a shorter step that lands
         on an output time does not upset the hydrostatic balance), and a
         sliver of a step does not correct the whole error at once (which
-        would give the particles a velocity ~ density error * d / dt).
+        would give the particles a velocity ~ density error * d / dt). Its
+        weight and the share of the last step's divergence left for later
+        steps come from :meth:`relaxation`.
         """
         cfg = self.cfg
         kind = state.kind
@@ -544,16 +599,19 @@ class MPSScheme:
         # the pairs' distances and solver weights at r*, where r_src is r* (the fluid, or every particle
         # without the falling frame)
         same = kind == FLUID if mirror else np.ones(state.N, np.bool_)
+        carry, gamma = self.relaxation(dt, h)
+        # the divergence of u* less the share of the last step's velocity kept for later steps (at r*)
+        u_div = u_src if carry == 0.0 else u_src - carry * state.vel
         dens = classify_density(r_src, kind, near[0], near[1], cfg.d, self.n0, self.classify_params,
                                 kind != DUMMY, wk2=-1 if same_weight else self.wk,
-                                vel=u_src if with_div else None, pair_weights=(pairs.dist, pairs.w, same))
+                                vel=u_div if with_div else None, pair_weights=(pairs.dist, pairs.w, same))
         n_star = dens.n if same_weight else dens.n2
         unknown = (kind == FLUID) & (dens.label != SURFACE) & (dens.label != ISOLATED)
         if not mirror:      # walls are unknowns too, but those facing air
             wall = kind == WALL
             unknown = unknown | (wall & ~surface_test(dens.n, dens.asym, self.n0, self.classify_params))
-        src = self._source(n_star=n_star, n0=self.n0_k, rho=cfg.rho, dt=dt, dt_density=h, gamma=cfg.ppe_gamma,
-                           vel=u_src, pos=r_src, start=near[0], idx=near[1], re=cfg.re_n * cfg.d, wk=self.wk,
+        src = self._source(n_star=n_star, n0=self.n0_k, rho=cfg.rho, dt=dt, dt_density=h, gamma=gamma,
+                           vel=u_div, pos=r_src, start=near[0], idx=near[1], re=cfg.re_n * cfg.d, wk=self.wk,
                            rows=unknown, div_sum=dens.div if with_div else None)
         scale = self.lam_lap * self.n0_lap / (2.0 * DIM)
         return PressureSystem(unknown=unknown, rhs=-scale * src, shift=scale * cfg.rho * cfg.ppe_alpha / h**2,
@@ -579,7 +637,11 @@ class MPSScheme:
                                                      cfg.re_lap * cfg.d, self.wk, system.shift, mirror=system.mirror,
                                                      rho=cfg.rho, g=system.g, p_old=p_known, dist=pairs.dist,
                                                      wts=pairs.w if cfg.re_lap == cfg.re_n else None)
-                b = system.rhs[urows] + ghost
+                # the compressibility term acts on the change of pressure over the step, alpha (p - p^n) / dt^2
+                # (p^n: the last solve), not on the pressure itself, which would pull it toward 0 by a share per
+                # step that grows as 1 / dt^2 (at dt = 1.45e-5 s a tank at rest held 10 % of its hydrostatic
+                # pressure after its first step and fell)
+                b = system.rhs[urows] + ghost + system.shift * state.p_ppe[urows]
             with _clock(info, "solve"):
                 # warm start: the previous solve before clipping (a clipped start puts the
                 # residual of the few strongly negative rows back: 0.9 of |b| against 0.02)
@@ -634,8 +696,8 @@ class MPSScheme:
             else:
                 moved = ops.max_displacement(pos1, r_star, np.ones(state.N, np.bool_))
                 rep = near if pairs.hold_within(reach, moved) else lists.near
-            pos1, vel1, hits = ops.pair_repulsion(pos1, vel1, kind, rep[0], rep[1], reach, cfg.repulsion, dt,
-                                                  fluid, True)
+            pos1, vel1, hits = ops.pair_repulsion(pos1, vel1, kind, rep[0], rep[1], reach, self.repulsion_share(dt),
+                                                  dt, fluid, True)
             info["repulsions"] = int(hits)
         state.pos = pos1
         state.vel = vel1

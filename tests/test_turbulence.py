@@ -24,6 +24,11 @@ Tiers and tolerances:
   incompressible against the field's own advection (the divergence of
   ``u . grad u'``) adds a velocity of its own, about 0.9 Tu U, which
   viscosity and the particles' disorder bound.
+* The same tank at fixed steps of 1e-3 and 2.5e-4 s: the spread over
+  [0.2, 0.5] s within 10 % of each other and within 1.0-1.45 Tu U
+  (measured 1.28 / 1.33 and 1.30 / 1.35; before the relaxations were
+  written as rates, 1.66 / 1.79 at 2.5e-4 s). The five steps 1e-3 to 5e-5 s:
+  ``benchmarks/bench_dt_convergence.py``.
 * Falling water, coarse run (d = 2 cm, 0.3 s): with ``Tu = 0`` the final
   state equals ``tests/ref/falling_water_tu0.npz``, written by the solver
   before the turbulence model existed, to the last bit; with ``Tu > 0`` it
@@ -151,6 +156,37 @@ def test_forced_still_tank_carries_the_intensity():
           f"particles forced {info['forced']}")
     assert corr > 0.97 and np.all(miss < 0.3)
     assert np.all((sd > 1.0) & (sd < 1.6))
+
+
+def _late_spread(dt: float) -> np.ndarray:
+    """std(u) / (Tu U) of the forced tank's core over [0.2, 0.5] s at the fixed step ``dt``, sampled every 2 ms."""
+    cfg = _ForcedTank(d=0.02, H=0.4, W=0.6, Tu=0.05, dt_max=dt)
+    state = hydrostatic.build(cfg).state
+    scheme = MPSScheme(cfg, state)
+    every = int(round(2e-3 / dt))
+    late = []
+    for k in range(1, int(round(0.5 / dt)) + 1):
+        scheme.step(state, dt)
+        if k % every == 0 and state.t > 0.2:
+            x, y = state.pos[:, 0], state.pos[:, 1]
+            core = (state.kind == FLUID) & (state.label == BULK) & (x > 0.1) & (x < 0.5) & (y > 0.08) & (y < 0.3)
+            late.append(state.vel[core])
+    return np.concatenate(late).std(0) / 0.05
+
+
+@pytest.mark.slow
+def test_forced_still_tank_spread_does_not_depend_on_the_step():
+    """The spread at 1e-3 and 2.5e-4 s within 10 % (the five steps 1e-3 to 5e-5 s, in
+    ``benchmarks/bench_dt_convergence.py`` and ``docs/solver-convergence.md``, stay within 1.28-1.36).
+
+    With the relaxations written as fractions per step it was 1.29 / 1.34 at 1e-3 s and 1.66 / 1.79
+    at 2.5e-4 s (4.7 / 4.9 at 5e-5 s): the projection's own error, removed whole at every step, came
+    back as a velocity kick of a size independent of the step (:meth:`sim.mps.MPSScheme.relaxation`).
+    """
+    coarse, fine = _late_spread(1e-3), _late_spread(2.5e-4)
+    print(f"forced tank [0.2, 0.5] s: std(u) / (Tu U) {coarse} at 1e-3 s, {fine} at 2.5e-4 s")
+    assert np.all(np.abs(fine / coarse - 1) < 0.10)
+    assert np.all((coarse > 1.0) & (coarse < 1.45) & (fine > 1.0) & (fine < 1.45))
 
 
 def test_tu_without_a_forcing_region_is_refused(tmp_path):

@@ -3,7 +3,7 @@
 Equation, for every unknown particle ``i`` (fluid not on the free surface,
 and wall particles not exposed to air):
 
-    <lap p>_i - (rho alpha / dt^2) p_i = S_i,
+    <lap p>_i - (rho alpha / dt^2) (p_i - p^n_i) = S_i,
     <lap p>_i = 2 D / (lambda n0) sum_j (p_j - p_i) w_ij      (radius re_lap)
 
 with ``p_j = 0`` for Dirichlet neighbours (surface and isolated particles,
@@ -13,6 +13,12 @@ strictly dominant, so a closed region with no Dirichlet node (a sealed box,
 a wall block with no air face) still gives a symmetric positive definite
 system and CG cannot break down; at the physical value it changes the
 density of water under 1 m of head by 4.5e-6, far below the MPS error.
+It acts on the change of the pressure over the step (``p^n`` the last
+solve, on the right-hand side; :class:`sim.mps.MPSScheme` adds it), as the
+compressible continuity equation ``alpha Dp/Dt = -div u`` has it: on ``p``
+itself it would pull the pressure toward 0 by a share per step that grows
+as ``1 / dt^2`` (a tank at rest at dt = 1.45e-5 s kept a tenth of its
+hydrostatic pressure after its first step).
 
 Assembled (numba, two passes) as ``A x = b`` with ``A = -(lambda n0 / 2D)
 (lap - shift)`` so that ``A`` is symmetric positive definite:
@@ -62,6 +68,9 @@ from .weights import weight
 # ``dt_density`` (default ``dt``) replaces ``dt`` in the density term: the scheme
 # passes its stable step, so that the density term's share of the pressure does
 # not depend on the step taken (a short step that lands on an output time).
+# The scheme also passes ``gamma`` and ``vel`` as rates make them
+# (sim.mps.MPSScheme.relaxation): ``gamma = h / ppe_tau`` times the share of the
+# divergence removed in the step, ``vel = u* - carry u^n``.
 
 
 def source_standard(*, n_star, n0, rho, dt, dt_density=None, **_):
