@@ -219,6 +219,11 @@ class PressureSystem:
         term scaled as the matrix, ``-(lambda n0 / 2D) S``.  shift : the
         compressibility term on the diagonal.  mirror : mirror walls.
     g : gravity vector (m/s^2).
+    rate : the compressibility term acts on ``p - p^n`` (every source but
+        ``standard``, which keeps Ikeda et al.'s ``alpha p / dt^2``: the
+        scheme of the paper's time, whose variant without its own free
+        surface in ``tests/test_turbulence.py`` would otherwise run away to
+        1e4 m/s at steps of 1e-7 s instead of blowing up within its 0.015 s).
     """
 
     unknown: np.ndarray
@@ -226,6 +231,7 @@ class PressureSystem:
     shift: float
     mirror: bool
     g: tuple
+    rate: bool = True
 
 
 class MPSScheme:
@@ -615,7 +621,7 @@ class MPSScheme:
                            rows=unknown, div_sum=dens.div if with_div else None)
         scale = self.lam_lap * self.n0_lap / (2.0 * DIM)
         return PressureSystem(unknown=unknown, rhs=-scale * src, shift=scale * cfg.rho * cfg.ppe_alpha / h**2,
-                              mirror=mirror, g=(0.0, -cfg.g))
+                              mirror=mirror, g=(0.0, -cfg.g), rate=cfg.ppe_source != "standard")
 
     # ------------------------------------------------------------------ 5. the solve
     def _solve(self, state: ParticleState, pairs: PairsAtStar, system: PressureSystem, r_star, info: dict):
@@ -637,11 +643,13 @@ class MPSScheme:
                                                      cfg.re_lap * cfg.d, self.wk, system.shift, mirror=system.mirror,
                                                      rho=cfg.rho, g=system.g, p_old=p_known, dist=pairs.dist,
                                                      wts=pairs.w if cfg.re_lap == cfg.re_n else None)
-                # the compressibility term acts on the change of pressure over the step, alpha (p - p^n) / dt^2
-                # (p^n: the last solve), not on the pressure itself, which would pull it toward 0 by a share per
-                # step that grows as 1 / dt^2 (at dt = 1.45e-5 s a tank at rest held 10 % of its hydrostatic
-                # pressure after its first step and fell)
-                b = system.rhs[urows] + ghost + system.shift * state.p_ppe[urows]
+                b = system.rhs[urows] + ghost
+                if system.rate:
+                    # the compressibility term acts on the change of pressure over the step, alpha (p - p^n) /
+                    # dt^2 (p^n: the last solve), not on the pressure itself, which would pull it toward 0 by a
+                    # share per step that grows as 1 / dt^2 (at dt = 1.45e-5 s a tank at rest held 10 % of its
+                    # hydrostatic pressure after its first step and fell)
+                    b = b + system.shift * state.p_ppe[urows]
             with _clock(info, "solve"):
                 # warm start: the previous solve before clipping (a clipped start puts the
                 # residual of the few strongly negative rows back: 0.9 of |b| against 0.02)

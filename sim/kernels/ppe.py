@@ -18,7 +18,8 @@ solve, on the right-hand side; :class:`sim.mps.MPSScheme` adds it), as the
 compressible continuity equation ``alpha Dp/Dt = -div u`` has it: on ``p``
 itself it would pull the pressure toward 0 by a share per step that grows
 as ``1 / dt^2`` (a tank at rest at dt = 1.45e-5 s kept a tenth of its
-hydrostatic pressure after its first step).
+hydrostatic pressure after its first step). The ``standard`` source, the
+scheme of the paper's time, keeps Ikeda et al.'s ``alpha p / dt^2``.
 
 Assembled (numba, two passes) as ``A x = b`` with ``A = -(lambda n0 / 2D)
 (lap - shift)`` so that ``A`` is symmetric positive definite:
