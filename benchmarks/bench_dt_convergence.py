@@ -19,7 +19,7 @@ Usage::
 for every run. ``--per-step`` runs the scheme as it was with fractions per
 step: the whole divergence removed at every step (``div_tau = 0``), the
 density weight ``gamma = 0.01`` and the repulsion's share 0.2 of the deficit
-at every step (``ppe_tau = dt / 0.01``, ``repulsion_stiffness = 0.2 /
+at every step (``ppe_tau = dt / 0.01``, ``depth_tau = 0``, ``repulsion_stiffness = 0.2 /
 dt^2``), which gives the table before the relaxations were written as rates.
 """
 
@@ -112,7 +112,7 @@ def main(argv=None) -> int:
     rows = []
     for dt in (float(s) for s in args.dt.split(",")):
         t = time.perf_counter()
-        step = {"div_tau": 0.0, "ppe_tau": dt / 0.01, "repulsion_stiffness": 0.2 / dt**2} if args.per_step else {}
+        step = {"div_tau": 0.0, "ppe_tau": dt / 0.01, "depth_tau": 0.0, "repulsion_stiffness": 0.2 / dt**2} if args.per_step else {}
         r = spread(dt, t0=args.t0, t_end=args.t_end, **{**step, **over})
         rows.append(r)
         print(f"{dt:9.2e} {r['std'][0]:10.3f} {r['std'][1]:10.3f} {r['own'][0]:7.3f} {r['own'][1]:7.3f} "

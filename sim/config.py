@@ -272,7 +272,12 @@ class SolverConfig(Config):
       divergence a step leaves to the next (a step at or above it removes
       that divergence at once, as the projection always did; a shorter step
       removes the share ``dt / div_tau``, and its density target with it);
-      ``repulsion_stiffness = 2e5`` 1/s^2, below. Measured on the forced
+      ``repulsion_stiffness = 2e5`` 1/s^2, below. ``depth_tau = 12``: the
+      density error's relaxation time is at most 12 ``d / sqrt(g (H + 23
+      d))`` (``MPSScheme.density_tau``): with ``div_tau`` carrying the
+      divergence, a lattice tank at rest moved once it passed 16-17 of these
+      times (0.1 s on 20 x 60 particles at d = 1 cm, whose limit is 0.06 s);
+      0.7 of it, as for the depth bound of the step. Measured on the forced
       still tank of ``tests/test_turbulence.py`` (d = 2 cm, Tu = 5 %):
       ``std(u) / (Tu U)`` stays at 1.28-1.36 from dt = 1e-3 to 5e-5 s, where
       with the fractions per step it grew from 1.29 to 4.7
@@ -364,6 +369,8 @@ class SolverConfig(Config):
     ppe_source: str = param("mixed", "", "PPE source term", choices=("standard", "mixed", "higher_order"))
     ppe_tau: float = param(0.1, "s", "relaxation time of the density error in the PPE source (gamma = h / ppe_tau)",
                            min=0.0, min_exclusive=True)
+    depth_tau: float = param(12.0, "", "the density error's relaxation time is at most this many d / sqrt(g (H + 23 d)) "
+                             "(0: ppe_tau alone)", min=0.0)
     div_tau: float = param(1e-3, "s", "relaxation time of the divergence a step leaves to the next "
                            "(0: removed at every step)", min=0.0)
     gradient: str = param("corrected", "", "pressure gradient model", choices=("standard", "corrected", "cmps"))

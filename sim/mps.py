@@ -341,14 +341,49 @@ class MPSScheme:
             dt = min(dt, self.depth_dt(state))
         return float(dt)
 
-    def depth_dt(self, state: ParticleState) -> float:
-        """The depth bound of :meth:`stable_dt` (s): ``depth_courant d / sqrt(g (H + DEPTH_OFFSET d))``."""
+    def depth_time(self, state: ParticleState) -> float:
+        """``d / sqrt(g (H + DEPTH_OFFSET d))`` (s; ``inf`` without gravity), ``H = 2 median(p) / (rho g)``.
+
+        The time a signal at the shallow-water speed of the depth takes to
+        cross a particle: the depth bound of the step (:meth:`depth_dt`) and
+        the density relaxation (:meth:`density_tau`) are multiples of it.
+        """
         cfg = self.cfg
+        if not cfg.g > 0:
+            return float("inf")
         head = 0.0
         pm = float(ops.median_of_kind(state.p, state.kind, FLUID))     # NaN without fluid
         if np.isfinite(pm) and pm > 0:
             head = 2.0 * pm / (cfg.rho * cfg.g)
-        return cfg.depth_courant * cfg.d / float(np.sqrt(cfg.g * (head + DEPTH_OFFSET * cfg.d)))
+        return cfg.d / float(np.sqrt(cfg.g * (head + DEPTH_OFFSET * cfg.d)))
+
+    def depth_dt(self, state: ParticleState) -> float:
+        """The depth bound of :meth:`stable_dt` (s): ``depth_courant d / sqrt(g (H + DEPTH_OFFSET d))``."""
+        return self.cfg.depth_courant * self.depth_time(state)
+
+    def density_tau(self, state: ParticleState) -> float:
+        """The relaxation time of the density error (s): ``min(ppe_tau, depth_tau d / sqrt(g (H + 23 d)))``.
+
+        A lattice tank at rest under the relaxations as rates starts to move
+        when the density error relaxes more slowly than a rate that follows
+        the depth: with ``div_tau = 1e-3`` s, 20 x 60 particles at d = 1 cm
+        (``d / sqrt(g (H + 23 d)) = 3.5e-3`` s) moved from 0.7 s with a
+        relaxation time of 0.1 s and of 0.07 s and stayed at rest with 0.05
+        s; 20 x 80 (3.1e-3 s) moved with 0.065 s and stayed at rest with
+        0.045 s (``benchmarks/bench_tank_at_rest.py``, 2.1 s): the limit is
+        16-17 of these times, and ``depth_tau = 12`` is 0.7 of it, as the
+        step's depth bound keeps 0.7 of its own limit. The bound that the
+        fractions per step of the scheme before put on the step itself
+        (``gamma = 0.01`` at every step, so a relaxation time of ``dt /
+        0.01``) was this one: a longer step relaxed the density error more
+        slowly. With the relaxation time from the depth, the same tank stays
+        at rest to 2.1 s at fixed steps of 7.2e-4 s and 1e-3 s, 1.3 and 1.8
+        times its depth bound of 5.6e-4 s (``docs/solver-convergence.md``).
+        """
+        cfg = self.cfg
+        if cfg.depth_tau > 0:
+            return float(min(cfg.ppe_tau, cfg.depth_tau * self.depth_time(state)))
+        return float(cfg.ppe_tau)
 
     # ------------------------------------------------------------------ the step
     def step(self, state: ParticleState, dt: float, *, stable: float | None = None) -> dict:
@@ -525,8 +560,11 @@ class MPSScheme:
         return u_star, r_star
 
     # ------------------------------------------------------------------ rates of the stabilisers
-    def relaxation(self, dt: float, h: float) -> tuple[float, float]:
+    def relaxation(self, dt: float, h: float, tau: float | None = None) -> tuple[float, float]:
         """``(carry, gamma)`` of a step ``dt`` (stable step ``h``): the PPE's two relaxations as rates.
+
+        ``tau``: the relaxation time of the density error (default
+        ``ppe_tau``; the step passes :meth:`density_tau`).
 
         The pressure equation enforces two constraints, a velocity field
         without divergence and the reference density. Each is relaxed
@@ -542,9 +580,9 @@ class MPSScheme:
           shorter one removes the share ``dt / div_tau``, so that the
           projection's error, removed whole, does not come back as a
           velocity kick of a size independent of the step at every step.
-        - ``gamma = min(1, h / ppe_tau) (1 - carry)``: the density term's
-          weight. ``h / ppe_tau`` makes the divergence it asks for,
-          ``(n* - n0) / (n0 ppe_tau)``, independent of the step; the factor
+        - ``gamma = min(1, h / tau) (1 - carry)``: the density term's
+          weight. ``h / tau`` makes the divergence it asks for,
+          ``(n* - n0) / (n0 tau)``, independent of the step; the factor
           ``1 - carry`` lets that target in at the rate the divergence is
           relaxed, without which the correction's kick, no longer removed by
           the next step, would add up over the steps like a force growing as
@@ -557,7 +595,8 @@ class MPSScheme:
         """
         cfg = self.cfg
         carry = max(0.0, 1.0 - dt / cfg.div_tau) if cfg.div_tau > 0 else 0.0
-        return carry, min(1.0, h / cfg.ppe_tau) * (1.0 - carry)
+        tau = cfg.ppe_tau if tau is None else tau
+        return carry, min(1.0, h / tau) * (1.0 - carry)
 
     def repulsion_share(self, dt: float) -> float:
         """The share of the spacing deficit the pair repulsion restores in a step of ``dt``:
@@ -605,7 +644,7 @@ class MPSScheme:
         # the pairs' distances and solver weights at r*, where r_src is r* (the fluid, or every particle
         # without the falling frame)
         same = kind == FLUID if mirror else np.ones(state.N, np.bool_)
-        carry, gamma = self.relaxation(dt, h)
+        carry, gamma = self.relaxation(dt, h, self.density_tau(state))
         # the divergence of u* less the share of the last step's velocity kept for later steps (at r*)
         u_div = u_src if carry == 0.0 else u_src - carry * state.vel
         dens = classify_density(r_src, kind, near[0], near[1], cfg.d, self.n0, self.classify_params,

@@ -24,10 +24,11 @@ Tiers and tolerances:
   incompressible against the field's own advection (the divergence of
   ``u . grad u'``) adds a velocity of its own, about 0.9 Tu U, which
   viscosity and the particles' disorder bound.
-* The same tank at fixed steps of 1e-3 and 2.5e-4 s: the spread over
-  [0.2, 0.5] s within 10 % of each other and within 1.0-1.45 Tu U
-  (measured 1.28 / 1.33 and 1.30 / 1.35; before the relaxations were
-  written as rates, 1.66 / 1.79 at 2.5e-4 s). The five steps 1e-3 to 5e-5 s:
+* The same tank at fixed steps of 1e-3 and 2e-4 s over [0.15, 0.3] s (and,
+  ``slow``, 1e-3 and 2.5e-4 s over [0.2, 0.5] s): the spreads within 10 % of
+  each other and within 1.0-1.45 Tu U (measured 1.31 / 1.27 and 1.28 / 1.29;
+  1.34 / 1.33 and 1.32 / 1.35; before the relaxations were written as
+  rates, 1.52 / 1.51 at 2e-4 s and 1.66 / 1.79 at 2.5e-4 s). The five steps 1e-3 to 5e-5 s:
   ``benchmarks/bench_dt_convergence.py``.
 * Falling water, coarse run (d = 2 cm, 0.3 s): with ``Tu = 0`` the final
   state equals ``tests/ref/falling_water_tu0.npz``, written by the solver
@@ -158,20 +159,33 @@ def test_forced_still_tank_carries_the_intensity():
     assert np.all((sd > 1.0) & (sd < 1.6))
 
 
-def _late_spread(dt: float) -> np.ndarray:
-    """std(u) / (Tu U) of the forced tank's core over [0.2, 0.5] s at the fixed step ``dt``, sampled every 2 ms."""
+def _late_spread(dt: float, t0: float = 0.2, t_end: float = 0.5) -> np.ndarray:
+    """std(u) / (Tu U) of the forced tank's core over [t0, t_end] s at the fixed step ``dt``, sampled every 2 ms."""
     cfg = _ForcedTank(d=0.02, H=0.4, W=0.6, Tu=0.05, dt_max=dt)
     state = hydrostatic.build(cfg).state
     scheme = MPSScheme(cfg, state)
     every = int(round(2e-3 / dt))
     late = []
-    for k in range(1, int(round(0.5 / dt)) + 1):
+    for k in range(1, int(round(t_end / dt)) + 1):
         scheme.step(state, dt)
-        if k % every == 0 and state.t > 0.2:
+        if k % every == 0 and state.t > t0:
             x, y = state.pos[:, 0], state.pos[:, 1]
             core = (state.kind == FLUID) & (state.label == BULK) & (x > 0.1) & (x < 0.5) & (y > 0.08) & (y < 0.3)
             late.append(state.vel[core])
     return np.concatenate(late).std(0) / 0.05
+
+
+def test_forced_still_tank_spread_at_two_steps():
+    """The spread over [0.15, 0.3] s at 1e-3 and 2e-4 s within 10 % (about 15 s).
+
+    Measured 1.307 / 1.274 and 1.276 / 1.288; with the relaxations written as fractions per step
+    (``benchmarks/bench_dt_convergence.py --per-step --dt 1e-3,2e-4 --t0 0.15 --t-end 0.3``) 1.322 /
+    1.298 and 1.517 / 1.513, 15 % apart, and 1.99 / 2.03 at 1e-4 s.
+    """
+    coarse, fine = _late_spread(1e-3, 0.15, 0.3), _late_spread(2e-4, 0.15, 0.3)
+    print(f"forced tank [0.15, 0.3] s: std(u) / (Tu U) {coarse} at 1e-3 s, {fine} at 2e-4 s")
+    assert np.all(np.abs(fine / coarse - 1) < 0.10)
+    assert np.all((coarse > 1.0) & (coarse < 1.45) & (fine > 1.0) & (fine < 1.45))
 
 
 @pytest.mark.slow
