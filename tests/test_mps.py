@@ -132,7 +132,9 @@ def test_step_is_limited_to_the_stable_step_and_courant_half_stays_finite():
     scheme = MPSScheme(cfg, s)
     f = s.kind == FLUID
     limited = 0
-    while s.t < 0.1:
+    # to 0.12 s: with the density relaxed over 0.03 s (the depth cap of MPSScheme.density_tau) the
+    # Courant bound first acts at 0.084 s (0.065 s over 0.1 s) and 43 steps are limited (20 by 0.1 s)
+    while s.t < 0.12:
         dt = scheme.stable_dt(s)
         info = scheme.step(s, 10 * dt)
         assert info["dt"] == pytest.approx(dt, rel=1e-12)
