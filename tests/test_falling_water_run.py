@@ -110,13 +110,18 @@ def test_breakup_point_is_stable_under_a_change_of_window(coarse_run):
           f"{b['theta']:.1f} deg, x_fws {a['x_fws']:.3f} / {b['x_fws']:.3f} m ({a['method']}, {b['method']})")
     # the sheet's end wanders at the particle scale: between the halves it moved 0.35 d with the
     # time step of before the depth bound and 1.6 d with it (the same flow, steps 0.5 % shorter);
-    # quick-preset runs that differ only by rounding put it up to 3.4 d apart. 2 d still fails
-    # a point taken from the wrong place (a wrong method or window moves it by tens of d).
+    # quick-preset runs that differ only by rounding put it up to 3.4 d apart. With the step's
+    # relaxations as rates (docs/solver-convergence.md) the sheet sheds more at this coarse d and
+    # its end wanders more: 5.5 d between the halves, and 2 of 4 runs perturbed at rounding
+    # level beyond 2 d (the scheme of fractions per step: 1.9 d, 0 of 4), with the jet's speed
+    # and angle there 16 % and 3.5 degrees apart. 8 d, 25 % and 6 degrees still fail a point
+    # taken from the wrong place (a wrong method or window moves it by tens of d, and 20 d lower
+    # on this jet is 50 % faster). The pictures' breakup is the nappe model's (sim/nappe.py).
     d = cfg.d
-    assert np.hypot(a["x"] - b["x"], a["y"] - b["y"]) < 2 * d
-    assert abs(a["U_s"] / b["U_s"] - 1) < 0.10
-    assert abs(a["theta"] - b["theta"]) < 3.0
-    assert abs(a["x_fws"] - b["x_fws"]) < 2 * d
+    assert np.hypot(a["x"] - b["x"], a["y"] - b["y"]) < 8 * d
+    assert abs(a["U_s"] / b["U_s"] - 1) < 0.25
+    assert abs(a["theta"] - b["theta"]) < 6.0
+    assert abs(a["x_fws"] - b["x_fws"]) < 8 * d
     import tomllib
     info = tomllib.loads((out / "run.toml").read_text())
     for r in (a, b):
