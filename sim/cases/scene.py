@@ -510,6 +510,10 @@ def check_scene(sc: Scene, cfg) -> None:
         if length < 2 * d:
             raise UserError(f"Wall '{w.name}' is {length:.3g} m long, shorter than 2 d = {2 * d:g} m; "
                             f"lengthen it or lower d.")
+        if nl * length / d > cfg.max_particles:       # before any array along it is made
+            raise UserError(f"Wall '{w.name}' is {length:.3g} m long: its {nl} layers make "
+                            f"{nl * length / d:.3g} particles at d = {d:g} m, more than max_particles = "
+                            f"{cfg.max_particles:.3g}; shorten it, use a larger d, or raise max_particles.")
         if _self_crossing(face, w.closed):
             raise UserError(f"The face of wall '{w.name}' crosses itself; reorder its points.")
         if _folds(_oriented(w), d, w.closed):
@@ -587,6 +591,15 @@ def check_scene(sc: Scene, cfg) -> None:
             raise UserError(f"The body polygon of wall '{w.name}' lies on its open side (solid = "
                             f"\"{w.solid}\" walking along its face); set solid = "
                             f"\"{'left' if w.solid == 'right' else 'right'}\" or move the polygon.")
+    dt0 = expected_dt(cfg, sc)
+    if cfg.t_end / dt0 > cfg.max_steps:
+        fast = max(sc.sources, key=lambda x: x.velocity if x.kind == "inflow" else 0.0, default=None)
+        why = (f"inflow '{fast.name}' at {fast.velocity:g} m/s" if fast is not None and fast.kind == "inflow"
+               and fast.velocity >= math.sqrt(2 * abs(cfg.g) * (box[3] - box[2])) else
+               f"a fall over the box's height of {box[3] - box[2]:.3g} m")
+        raise UserError(f"The fastest speed of the scene ({why}) sets the step to {dt0:.3g} s, so t_end = "
+                        f"{cfg.t_end:g} s takes {cfg.t_end / dt0:.3g} steps, more than max_steps = "
+                        f"{cfg.max_steps:.3g}; slow it down, shorten t_end, or raise max_steps.")
     if sc.sources and not sc.sinks:
         raise UserError(f"The geometry file '{sc.path}' supplies water ({sc.sources[0].name}) but has no "
                         f"[[sink]] for it to leave by; add an outflow line or region.")
