@@ -111,7 +111,7 @@ def _damage(ck: Path, **change) -> None:
     ({"next_frame": np.int64(-3)}, "continues at frame -3"),
     ({"next_frame": np.int64(0)}, "continues at frame 0"),
     ({"next_frame": np.int64(3)}, "do not belong together"),
-    ({"vel": np.zeros((5, 2))}, "malformed array"),
+    ({"vel": np.zeros((5, 2))}, "'vel' is a float64 array of shape (5, 2), not ("),
     ({"d": np.str_("big")}, "bad 'd'"),
     ({"t": np.float64(np.inf)}, "bad 't'"),
     ({"checkpoint_version": np.int64(7)}, "version 7"),
