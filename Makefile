@@ -9,7 +9,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test docs setup sysdeps bench clean
+.PHONY: demo test test-slow test-all docs setup sysdeps bench clean
 
 setup: sysdeps $(STAMP)
 
@@ -38,8 +38,16 @@ $(STAMP): pyproject.toml
 demo: setup
 	$(BIN)/python gallery/demo.py
 
+# the suite (under 6 minutes on 2 cores); test-slow: the longer runs marked slow (the deep and
+# wide tanks at rest, Dask, movies, repeated kills); test-all: both
 test: setup
 	$(BIN)/python -m pytest -q
+
+test-slow: setup
+	$(BIN)/python -m pytest -q -m slow
+
+test-all: setup
+	$(BIN)/python -m pytest -q -m ""
 
 # the site with every gallery script run at its --quick size (tiny runs); the test suite
 # builds it without running them (tests/test_docs.py)

@@ -186,6 +186,7 @@ def _consecutive_mad(imgs) -> np.ndarray:
     return np.array([np.abs(a - b).mean() for a, b in zip(imgs[:-1], imgs[1:])])
 
 
+@pytest.mark.slow
 def test_a_steady_flow_changes_little_from_frame_to_frame(run_dir):
     from mistviz.build import scene_for_run
 
@@ -200,6 +201,7 @@ def test_a_steady_flow_changes_little_from_frame_to_frame(run_dir):
 
 # ------------------------------------------------------------------ resuming
 
+@pytest.mark.slow
 def test_a_rerun_keeps_the_frames_and_writes_the_same_movie(tmp_path, recorder, capsys):
     run = _write_run(tmp_path / "run")
     (tmp_path / "out").mkdir()
@@ -232,6 +234,7 @@ def test_a_rerun_keeps_the_frames_and_writes_the_same_movie(tmp_path, recorder, 
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["m.mp4", "m_frames"]
 
 
+@pytest.mark.slow
 def test_a_stopped_movie_resumes_where_it_stopped(run_dir, tmp_path, recorder, capsys):
     recorder.fail_at = 2
     rc, _, err = _animate(run_dir, tmp_path / "m.mp4", capsys)
@@ -372,6 +375,7 @@ def test_fig4_movie_without_a_run_folder_names_the_command(tmp_path, capsys):
 
 
 @needs_povray
+@pytest.mark.slow
 def test_fig4_movie_writes_both_movies(run_dir, tmp_path, capsys):
     import imageio.v2 as imageio
 

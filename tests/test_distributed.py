@@ -36,6 +36,7 @@ def _kernel_threads():
     return numba.config.NUMBA_NUM_THREADS
 
 
+@pytest.mark.slow
 def test_local_workers_share_the_cores_among_their_kernels(cluster):
     """Each of the 2 local workers' kernels gets half the cores (at least one thread): every core's worth of
     threads in each worker would oversubscribe the machine with spinning OpenMP workers."""
@@ -48,6 +49,7 @@ def test_local_workers_share_the_cores_among_their_kernels(cluster):
     assert len(got) == 2 and set(got.values()) == {want}
 
 
+@pytest.mark.slow
 def test_a_movie_on_dask_is_the_serial_movie(tmp_path, cluster):
     from mistviz.animate import animate
 
@@ -66,6 +68,7 @@ def test_a_movie_on_dask_is_the_serial_movie(tmp_path, cluster):
     assert again["rendered"] == 0 and again["kept"] == 6
 
 
+@pytest.mark.slow
 def test_a_sweep_on_dask_is_the_serial_sweep(tmp_path, cluster):
     grid = {"d": ["0.04", "0.05"], "H": ["0.2", "0.3"]}
     sets = {"t_end": "0.05", "output_dt": "0.01"}
@@ -165,6 +168,7 @@ def _die_in_mid_frame(marker: str, frame: int):
     return os.getpid()
 
 
+@pytest.mark.slow
 def test_a_worker_killed_in_mid_frame_is_retried_and_the_movie_is_the_serial_one(tmp_path, cluster):
     from mistviz.animate import animate
 

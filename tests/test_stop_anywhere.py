@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from sim import io
 
@@ -38,6 +39,7 @@ def _alive(pid: int) -> bool:
     return Path(f"/proc/{pid}").exists() and "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()
 
 
+@pytest.mark.slow
 def test_a_run_killed_five_times_at_random_resumes_to_the_same_bytes(tmp_path):
     straight = tmp_path / "straight"
     subprocess.run([sys.executable, "-m", "sim", "run", "hydrostatic", "--out", str(straight), *ARGS],
