@@ -38,8 +38,8 @@ $(STAMP): pyproject.toml
 demo: setup
 	$(BIN)/python gallery/demo.py
 
-# the suite (under 6 minutes on 2 cores); test-slow: the longer runs marked slow (the deep and
-# wide tanks at rest, Dask, movies, repeated kills); test-all: both
+# the suite (under 6 minutes on 2 cores); test-slow: the longer runs marked slow (tanks at rest
+# but one, Dask, movies but one, kills, ...: pyproject.toml's markers); test-all: both
 test: setup
 	$(BIN)/python -m pytest -q
 

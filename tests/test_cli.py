@@ -70,6 +70,7 @@ def test_unwritable_and_occupied_folders(tmp_path, capsys):
     assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before  # nothing touched
 
 
+@pytest.mark.slow
 def test_kill_then_resume_matches_uninterrupted(tmp_path):
     """A run killed with SIGKILL mid-way resumes and ends identical to a straight run."""
     args = ["--set", "d=0.02", "--set", "t_end=0.6", "--set", "output_dt=0.02", "--quiet"]

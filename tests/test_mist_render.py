@@ -196,7 +196,7 @@ def _phase_scenes():
     return out
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("backend", [pytest.param(b, marks=pytest.mark.slow) if b == "povray" else b for b in BACKENDS])
 def test_lit_mist_follows_the_henyey_greenstein_lobe(backend, tmp_path, monkeypatch):
     quality = "lit"                                             # POV-Ray scatters the lights
 

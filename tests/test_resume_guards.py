@@ -192,7 +192,8 @@ def test_frames_past_99999_are_listed_in_order(tmp_path):
     assert names == ["frame_99998.npz", "frame_99999.npz", "frame_100000.npz", "frame_100001.npz"]
 
 
-@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130),
+                                       pytest.param(signal.SIGTERM, 143, marks=pytest.mark.slow)])
 def test_signal_stops_at_a_step_with_one_line_and_resumes(tmp_path, sig, code):
     args = ["--set", "d=0.02", "--set", "t_end=0.4", "--set", "output_dt=0.02", "--quiet"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}

@@ -30,6 +30,7 @@ def _cfg(case, *sets):
     return resolve_case_config(get_case(case), None, list(sets))
 
 
+@pytest.mark.slow
 def test_hydrostatic_pressure_settles(tmp_path):
     cfg = _cfg("hydrostatic", "d=0.01", "H=0.2", "W=0.2", "t_end=1.5", "output_dt=0.05")
     s = run("hydrostatic", cfg, out=tmp_path, progress=False, vtu=False)

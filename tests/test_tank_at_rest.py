@@ -53,7 +53,7 @@ def _check(cfg, t, v_rms, err):
         f"p_err {err[bad]:.4f} at t = {t[bad]:.1f} s, {offset:.4f} expected from the free surface's offset"
 
 
-@pytest.mark.parametrize("nx, ny, d", [(40, 20, 0.02), (20, 60, 0.01)])
+@pytest.mark.parametrize("nx, ny, d", [pytest.param(40, 20, 0.02, marks=pytest.mark.slow), (20, 60, 0.01)])
 def test_tank_stays_at_rest(tmp_path, nx, ny, d):
     _check(*_run_tank(tmp_path, nx, ny, d))
 

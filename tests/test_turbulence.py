@@ -256,6 +256,7 @@ def _gallery():
     return mod
 
 
+@pytest.mark.slow
 def test_mass_discharge_and_the_breakup_gallery(tmp_path):
     import json
 
@@ -303,6 +304,7 @@ def _ko_run(tmp_path, name, t_end, *sets):
     return s, float(np.linalg.norm(z["vel"][fluid], axis=1).max())
 
 
+@pytest.mark.slow
 def test_paper_ko_runs_with_koshizuka_and_okas_free_surface_and_blows_up_without_it(tmp_path):
     """The scheme of the paper's time needs its own free-surface test (every particle with
     n* < beta n0 is a Dirichlet particle): with the asymmetry test of today's classifier the
