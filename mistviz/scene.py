@@ -220,8 +220,11 @@ class Scene:
     def layer_summary(self) -> str:
         """The drawn layers, each with its notes in brackets (``"surface, whitewater (void fraction
         from nappe.json)"``); "background only" when none is drawn."""
-        notes = dict(self.notes)
-        return ", ".join(f"{n} ({notes[n]})" if n in notes else n for n in self.layer_names()) or "background only"
+        notes: dict[str, list[str]] = {}
+        for name, note in self.notes:      # a layer may carry several (the sheet's air and the plunge's)
+            notes.setdefault(name, []).append(note)
+        return ", ".join(f"{n} ({'; '.join(notes[n])})" if n in notes else n
+                         for n in self.layer_names()) or "background only"
 
 
 class _CallableModule(types.ModuleType):

@@ -400,3 +400,5 @@ def test_white_water_where_the_jet_plunges_and_none_far_from_it():
         stirred["vel"][np.flatnonzero(water)] = vel
         sc = build_scene(stirred, layers=("whitewater",), walls=walls)
     assert any(name == "whitewater" and "plunge point" in text for name, text in sc.notes)
+    summary = sc.layer_summary()           # both of the layer's notes, the sheet's air and the plunge's
+    assert summary.startswith("whitewater (void fraction ") and "; the plunge point's air on " in summary
