@@ -49,12 +49,14 @@ def _polydata(points, faces=None):
     return pv.PolyData(np.asarray(points, dtype=np.float64), f)
 
 
-def _save_points_ply(points, weights, path: Path) -> None:
-    """Points with a per-point ``weight`` as a vertex-only PLY (meshio)."""
+def _save_points_ply(points, path: Path, **values) -> None:
+    """Points with per-point values (``weight=...``, ``radius=...``) as a vertex-only PLY (meshio)."""
     import meshio
 
-    m = meshio.Mesh(np.asarray(points, dtype=np.float64), [("vertex", np.arange(len(points))[:, None])],
-                    point_data={"weight": np.asarray(weights, dtype=np.float64)})
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    m = meshio.Mesh(pts, [("vertex", np.arange(len(pts))[:, None])],
+                    point_data={k: np.broadcast_to(np.asarray(v, dtype=np.float64), (len(pts),)).copy()
+                                for k, v in values.items()})
     with atomic_path(path) as tmp:
         meshio.write(tmp, m, file_format="ply")
 
@@ -75,17 +77,6 @@ def _save_obj(points, faces, normals, path: Path) -> None:
         np.savetxt(buf, tri, fmt="f %d %d %d")
     with atomic_path(path) as tmp:
         Path(tmp).write_text(buf.getvalue(), encoding="ascii")
-
-
-def _save_radius_ply(centers, radius: float, path: Path) -> None:
-    """Sphere centres as a vertex-only PLY with a per-point ``radius`` (meshio)."""
-    import meshio
-
-    c = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
-    m = meshio.Mesh(c, [("vertex", np.arange(len(c))[:, None])],
-                    point_data={"radius": np.full(len(c), float(radius))})
-    with atomic_path(path) as tmp:
-        meshio.write(tmp, m, file_format="ply")
 
 
 def export_scene(scene, folder) -> list[Path]:
@@ -127,7 +118,7 @@ def export_scene(scene, folder) -> list[Path]:
         pts = (ball.points[None, :, :] + c[:, None, :]).reshape(-1, 3)
         faces = (base_f[None, :, :] + (np.arange(len(c)) * ball.n_points)[:, None, None]).reshape(-1, 3)
         save(_polydata(pts, faces), folder / f"{s.name}.ply")
-        _save_radius_ply(s.centers, s.radius, folder / f"{s.name}_points.ply")
+        _save_points_ply(s.centers, folder / f"{s.name}_points.ply", radius=float(s.radius))
         out.append(folder / f"{s.name}_points.ply")
     for v in scene.volumes:
         img = pv.ImageData(dimensions=v.shape, spacing=v.spacing, origin=v.origin)
@@ -137,7 +128,7 @@ def export_scene(scene, folder) -> list[Path]:
             pd = _polydata(v.points)
             pd.point_data["weight"] = np.asarray(v.weights, dtype=np.float64)
             save(pd, folder / f"{v.name}_points.vtp")
-            _save_points_ply(v.points, v.weights, folder / f"{v.name}_points.ply")
+            _save_points_ply(v.points, folder / f"{v.name}_points.ply", weight=v.weights)
             out.append(folder / f"{v.name}_points.ply")
     return out
 

@@ -363,13 +363,10 @@ def sheet_mesh(nappe: dict, d: float, depth: float, ext: SheetExtent, params: Sh
     for row, sgn in ((0, -1.0), (-1, 1.0)):
         P = np.stack([top[row], bot[row]], axis=1)
         parts.append(_part(P, sgn * np.stack([T[row]] * 2, axis=1)))
-    pts, faces, nrm, off = [], [], [], 0
-    for p, f, n in parts:
-        pts.append(p)
-        faces.append(f + off)
-        nrm.append(n)
-        off += len(p)
-    return np.concatenate(pts), np.concatenate(faces).astype(np.int64), np.concatenate(nrm)
+    from .slab import merge_meshes
+
+    pts, faces, nrm = merge_meshes(parts)
+    return pts, faces.astype(np.int64), nrm
 
 
 def sheet_whitewater(nappe: dict, d: float, depth: float, ext: SheetExtent, params: SheetParams | None = None,
