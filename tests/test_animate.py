@@ -138,6 +138,7 @@ def _animate(run_dir, out, capsys, *extra):
 
 # ------------------------------------------------------------------ one camera
 
+@pytest.mark.slow
 def test_every_frame_of_a_movie_has_the_same_camera(run_dir, tmp_path, recorder, capsys):
     rc, out, _ = _animate(run_dir, tmp_path / "m.mp4", capsys)
     assert rc == 0 and f"{N_FRAMES} frames" in out

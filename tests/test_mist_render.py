@@ -165,7 +165,7 @@ def _mist_mask(scene, size=(W, H)):
     return (xx >= uv[:, 0].min()) & (xx <= uv[:, 0].max()) & (yy >= uv[:, 1].min()) & (yy <= uv[:, 1].max())
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("backend", [pytest.param(b, marks=pytest.mark.slow) if b == "povray" else b for b in BACKENDS])
 def test_mist_brightens_with_the_droplet_weight_and_not_without_the_density(backend, tmp_path):
     weights = (10.0, 30.0, 90.0)
     bg = _render(replace(mist_scene(), layers=()), backend, tmp_path / "bg.png").mean(axis=2)

@@ -46,6 +46,7 @@ def test_hydrostatic_pressure_settles(tmp_path):
     np.testing.assert_allclose(t, 0.05 * np.arange(n), atol=1e-12)
 
 
+@pytest.mark.slow
 def test_dam_break_front_against_martin_moyce(tmp_path):
     import importlib.util
     import pathlib

@@ -72,6 +72,7 @@ def _field():
     return SyntheticEddies(0.1, 0.04, 0.05, (0.0, 1.0, 0.0, 1.0), 3)
 
 
+@pytest.mark.slow
 def test_field_intensity_and_correlations_in_a_still_box():
     ed = _field()
     rng = np.random.default_rng(0)
