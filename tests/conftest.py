@@ -24,6 +24,12 @@ REF_DIR = Path(__file__).parent / "ref"
 FALLING_WATER_COARSE = ["preset=quick", "d=0.02", "tank_length=0.3", "tank_depth=0.3", "fall_height=0.55",
                         "level0=1.2", "output_dt=0.005", "dt_max=1e-3", "t_end=0.3"]
 
+#: the coarse plunge-pool run of ``tests/test_pool.py`` (d = 2 cm, 2.4 s, laminar), a background job of
+#: the suite (``tests/background.py``)
+POOL_SETS = ["preset=quick_pool", "d=0.02", "tank_length=0.4", "tank_depth=0.42", "fall_height=0.6",
+             "level0=1.2", "dt_max=1e-3", "output_dt=0.02", "t_end=2.4", "breakup_t0=1.2", "Tu=0",
+             "pool_length=0.45", "pool_depth=0.14", "sill_height=0.14", "sill_width=0.08"]
+
 #: name -> (case, --set items, steps) of the runs through the time loop (:func:`sim.simulation.run`);
 #: their end states are ``tests/ref/regression_<name>.npz``
 REGRESSION_RUNS = {
@@ -140,3 +146,19 @@ def coarse_dam_break():
 def coarse_falling_water():
     """End state of the 30-step coarse falling water at the default Tu (do not modify it)."""
     return regression_run("falling_water")
+
+
+# ----------------------------------------------------------- the long jobs beside the other tests
+def pytest_collection_modifyitems(session, config, items):
+    """Start the suite's long subprocess jobs of the selected tests (:mod:`background`) and run
+    their tests last."""
+    import background
+
+    if not config.option.collectonly:
+        background.start(items)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    import background
+
+    background.stop_all()

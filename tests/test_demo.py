@@ -11,27 +11,25 @@ written by the comparison script); breakup.json and mist.npz were written.
 
 import json
 import re
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_demo_quick_pipeline(tmp_path):
-    run, out = tmp_path / "run", tmp_path / "out"
-    r = subprocess.run([sys.executable, str(ROOT / "gallery" / "demo.py"), "--quick", "--run", str(run),
-                        "--out", str(out)], capture_output=True, text=True, timeout=900)
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+def test_demo_quick_pipeline():
+    # `gallery/demo.py --quick --run RUN --out OUT`, started at collection (tests/background.py)
+    import background
+
+    code, stdout, stderr, folder = background.wait("demo")
+    run, out = folder / "run", folder / "out"
+    assert code == 0, stdout[-2000:] + stderr[-2000:]
     from mistviz.backends.common import read_png
 
     assert set(json.loads((run / "breakup.json").read_text())) >= {"U_s", "theta", "x_fws"}
     # the demo's run lands in the plunge pool (preset quick_pool) and its stills use the eye view
     toml = (run / "run.toml").read_text()
     assert re.search(r'^pool = "basin"', toml, re.M) and re.search(r'^preset = "quick_pool"', toml, re.M)
-    assert "--view eye" in r.stdout
+    assert "--view eye" in stdout
     with np.load(run / "mist.npz") as z:
         assert z["front"].shape[1] == 100
     for name in ("raster", "povray"):

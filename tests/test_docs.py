@@ -7,8 +7,9 @@ the geometry file format, the run folder, the gallery, the API reference and
 the measured pages; every gallery script has a page titled by its docstring's
 title; the API reference documents the run folder's reader. Then Debian's
 headless Chromium opens the index and the gallery's index and one example
-page through a harness page, and every image on them must have loaded (a
-natural width above 0).
+page side by side in one harness page, and every image on them must have
+loaded (a natural width above 0). The build is the suite's background job
+(``tests/background.py``), started at collection.
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ import json
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -29,12 +29,13 @@ pytest.importorskip("sphinx_gallery", reason="the docs extra is not installed (p
 
 
 @pytest.fixture(scope="module")
-def site(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("docs")
-    cmd = [sys.executable, "-m", "sphinx", "-q", "-b", "html", "-D", "plot_gallery=0",
-           "-d", str(out / "doctrees"), str(ROOT / "docs"), str(out / "html")]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=ROOT)
-    assert res.returncode == 0, res.stderr[-3000:]
+def site() -> Path:
+    """The site built by the suite's background job (``tests/background.py``: the same command,
+    started at collection)."""
+    import background
+
+    code, _, err, out = background.wait("docs")
+    assert code == 0, err[-3000:]
     return out / "html"
 
 
@@ -66,29 +67,39 @@ def test_the_site_links_every_part_and_each_gallery_script_has_a_page(site):
 
 
 HARNESS = """<!doctype html><html><body>
-<iframe id="f" src="{src}" style="width:1400px;height:30000px"></iframe>
 <script>
-const f = document.getElementById('f');
-f.onload = () => {{
-  const imgs = [...f.contentDocument.images];
-  imgs.forEach(i => i.loading = 'eager');
-  const t0 = Date.now();
-  const done = () => {{
-    if (!imgs.every(i => i.complete) && Date.now() - t0 < 8000) return setTimeout(done, 50);
-    document.body.setAttribute('data-result', JSON.stringify({{
-      title: f.contentDocument.title, n: imgs.length,
-      bad: imgs.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.getAttribute('src'))}}));
+const pages = {pages};
+const result = {{}};
+pages.forEach(src => {{
+  const f = document.createElement('iframe');
+  f.style = 'width:1400px;height:30000px';
+  f.onload = () => {{
+    const imgs = [...f.contentDocument.images];
+    imgs.forEach(i => i.loading = 'eager');
+    const t0 = Date.now();
+    const done = () => {{
+      if (!imgs.every(i => i.complete) && Date.now() - t0 < 8000) return setTimeout(done, 50);
+      result[src] = {{title: f.contentDocument.title, n: imgs.length,
+        bad: imgs.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.getAttribute('src'))}};
+      if (Object.keys(result).length === pages.length)
+        document.body.setAttribute('data-result', JSON.stringify(result));
+    }};
+    done();
   }};
-  done();
-}};
+  f.src = src;
+  document.body.appendChild(f);
+}});
 </script></body></html>"""
 
+PAGES = [("index.html", 1), ("auto_examples/index.html", 10), ("auto_examples/fig4_falling_water.html", 0)]
 
-def _open(site: Path, page: str) -> dict:
-    """What the browser saw on ``page``: its title, its image count and the images that did
-    not load."""
-    harness = site / f"_harness_{page.replace('/', '_')}"
-    harness.write_text(HARNESS.format(src=page), encoding="utf-8")
+
+@pytest.fixture(scope="module")
+def seen(site) -> dict:
+    """What the browser saw on each page of :data:`PAGES` (one browser, the pages side by side):
+    its title, its image count and the images that did not load."""
+    harness = site / "_harness.html"
+    harness.write_text(HARNESS.format(pages=json.dumps([p for p, _ in PAGES])), encoding="utf-8")
     cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
            "--disable-background-networking", "--disable-component-update", "--disable-sync",
            f"--user-data-dir={site.parent / 'chromium-profile'}", "--allow-file-access-from-files",
@@ -100,10 +111,9 @@ def _open(site: Path, page: str) -> dict:
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (sudo apt-get install chromium)")
-@pytest.mark.parametrize("page, at_least", [("index.html", 1), ("auto_examples/index.html", 10),
-                                            ("auto_examples/fig4_falling_water.html", 0)])
-def test_every_image_loads_in_a_real_browser(site, page, at_least):
-    seen = _open(site, page)
-    assert seen["n"] >= at_least, seen
-    assert seen["bad"] == [], f"images that did not load on {page}: {seen['bad']}"
-    assert "falling-water" in seen["title"] or "Fig. 4" in seen["title"]
+@pytest.mark.parametrize("page, at_least", PAGES)
+def test_every_image_loads_in_a_real_browser(seen, page, at_least):
+    got = seen[page]
+    assert got["n"] >= at_least, got
+    assert got["bad"] == [], f"images that did not load on {page}: {got['bad']}"
+    assert "falling-water" in got["title"] or "Fig. 4" in got["title"]

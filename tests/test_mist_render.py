@@ -51,6 +51,9 @@ W, H = 96, 72
 needs_povray = pytest.mark.skipif(shutil.which("povray") is None, reason="POV-Ray is not installed "
                                   "(sudo apt-get install povray)")
 BACKENDS = [pytest.param("raster", id="raster"), pytest.param("povray", id="povray", marks=needs_povray)]
+#: the same, POV-Ray's in the slow tier (the raster's is its sibling in the suite)
+SLOW_POVRAY = [pytest.param("raster", id="raster"),
+               pytest.param("povray", id="povray", marks=[needs_povray, pytest.mark.slow])]
 DARK = Background(sky_top=(0.12, 0.14, 0.2), sky_bottom=(0.16, 0.17, 0.2), ground_y=None, backdrop_z=None)
 CAMERA = Camera(position=(0.0, 0.0, 0.9), focal_point=(0.0, 0.0, 0.0), view_angle=20.0)
 KEY = (Light(position=(-1.0, 1.3, 1.2), intensity=1.0),)
@@ -165,7 +168,7 @@ def _mist_mask(scene, size=(W, H)):
     return (xx >= uv[:, 0].min()) & (xx <= uv[:, 0].max()) & (yy >= uv[:, 1].min()) & (yy <= uv[:, 1].max())
 
 
-@pytest.mark.parametrize("backend", [pytest.param(b, marks=pytest.mark.slow) if b == "povray" else b for b in BACKENDS])
+@pytest.mark.parametrize("backend", SLOW_POVRAY)
 def test_mist_brightens_with_the_droplet_weight_and_not_without_the_density(backend, tmp_path):
     weights = (10.0, 30.0, 90.0)
     bg = _render(replace(mist_scene(), layers=()), backend, tmp_path / "bg.png").mean(axis=2)
@@ -196,7 +199,7 @@ def _phase_scenes():
     return out
 
 
-@pytest.mark.parametrize("backend", [pytest.param(b, marks=pytest.mark.slow) if b == "povray" else b for b in BACKENDS])
+@pytest.mark.parametrize("backend", SLOW_POVRAY)
 def test_lit_mist_follows_the_henyey_greenstein_lobe(backend, tmp_path, monkeypatch):
     quality = "lit"                                             # POV-Ray scatters the lights
 

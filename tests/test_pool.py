@@ -30,27 +30,39 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
+from conftest import POOL_SETS
 from sim import breakup, io
 from sim.cases import falling_water as fw
 from sim.errors import UserError
-from sim.simulation import resolve_case_config, run
+from sim.simulation import resolve_case_config
 from sim.state import BULK, DUMMY, FLUID, ISOLATED, SURFACE, WALL
 
-SETS = ["preset=quick_pool", "d=0.02", "tank_length=0.4", "tank_depth=0.42", "fall_height=0.6", "level0=1.2",
-        "dt_max=1e-3", "output_dt=0.02", "t_end=2.4", "breakup_t0=1.2", "Tu=0", "pool_length=0.45",
-        "pool_depth=0.14", "sill_height=0.14", "sill_width=0.08"]
+SETS = POOL_SETS
+
+
+@dataclass
+class Finished:
+    """What the tests read of the coarse run: its log rows and the notes it printed."""
+
+    log: list
+    notes: str
 
 
 @pytest.fixture(scope="module")
-def pool_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("pool_run")
-    cfg = resolve_case_config(fw, None, SETS)
-    summary = run("falling_water", cfg, out=out, progress=False, vtu=False)
-    return cfg, out, summary
+def pool_run():
+    """The coarse run, made by the suite's background job (``tests/background.py``:
+    ``falling-water run falling_water --set`` :data:`POOL_SETS`, started at collection)."""
+    import background
+
+    code, stdout, stderr, folder = background.wait("pool")
+    assert code == 0, stdout[-2000:] + stderr[-2000:]
+    out = folder / "run"
+    return resolve_case_config(fw, None, SETS), out, Finished(log=io.read_log(out), notes=stdout)
 
 
 def _inside(pts, ring):
@@ -138,7 +150,7 @@ def test_pool_level_settles_near_the_sill_crest_plus_the_critical_depth(pool_run
     sel = t >= 1.6
     mean = float(np.nanmean(lv[sel]))
     print(f"coarse pool: level {mean:.4f} m = {(mean - pool.y_sill) / pool.h_c:.2f} h_c above the sill, "
-          f"reference {pool.level:.4f} m, wall {summary.wall_s:.0f} s")
+          f"reference {pool.level:.4f} m")
     assert np.isfinite(lv[sel]).all()
     assert abs(mean - pool.level) < 0.6 * pool.h_c
     assert "pool level in" in summary.notes

@@ -15,8 +15,9 @@ and checks every output:
 With the step bound before the depth bound of ``MPSScheme.stable_dt`` (``dt_max``
 then sets every step), the tanks of 40 rows and more at d = 1 cm start to
 move after 1.2-3 s (see the report of ``benchmarks/bench_tank_at_rest.py``).
-The 60-row tank runs in the default tier (about 20 s on an idle core); the
-wider and deeper ones are marked ``slow``.
+The 60-row tank runs in the default tier, as the suite's background job
+(``tests/background.py``: the same run through the command line, on one
+thread, beside the other tests); the wider and deeper ones are marked ``slow``.
 """
 
 import numpy as np
@@ -30,11 +31,22 @@ V_RMS_MAX = 1e-3       # m/s
 P_ERR_TOL = 0.005
 
 
+def tank_sets(nx: int, ny: int, d: float) -> list[str]:
+    """The ``--set`` items of a tank of ``nx`` x ``ny`` particles at spacing ``d``."""
+    return [f"d={d}", f"W={nx * d}", f"H={ny * d}", f"t_end={T_END}", "output_dt=0.1"]
+
+
+#: the tank of the default tier, run by the suite's background job (``tests/background.py``)
+SUITE_TANK = (20, 60, 0.01)
+
+
 def _run_tank(tmp_path, nx, ny, d):
-    cfg = resolve_case_config(get_case("hydrostatic"), None,
-                              [f"d={d}", f"W={nx * d}", f"H={ny * d}", f"t_end={T_END}", "output_dt=0.1"])
-    s = run("hydrostatic", cfg, out=tmp_path, progress=False, vtu=False)
-    log = s.log
+    cfg = resolve_case_config(get_case("hydrostatic"), None, tank_sets(nx, ny, d))
+    log = run("hydrostatic", cfg, out=tmp_path, progress=False, vtu=False).log
+    return _measure(cfg, log, nx, ny, d)
+
+
+def _measure(cfg, log, nx, ny, d):
     t = np.array([r["t"] for r in log])
     ke = np.array([r["ke"] for r in log])
     err = np.array([r["p_err"] for r in log])
@@ -53,9 +65,21 @@ def _check(cfg, t, v_rms, err):
         f"p_err {err[bad]:.4f} at t = {t[bad]:.1f} s, {offset:.4f} expected from the free surface's offset"
 
 
-@pytest.mark.parametrize("nx, ny, d", [pytest.param(40, 20, 0.02, marks=pytest.mark.slow), (20, 60, 0.01)])
-def test_tank_stays_at_rest(tmp_path, nx, ny, d):
-    _check(*_run_tank(tmp_path, nx, ny, d))
+@pytest.mark.slow
+def test_shallow_coarse_tank_stays_at_rest(tmp_path):
+    _check(*_run_tank(tmp_path, 40, 20, 0.02))
+
+
+def test_tank_of_60_rows_stays_at_rest():
+    # `falling-water run hydrostatic --set` tank_sets(*SUITE_TANK), started at collection
+    import background
+
+    from sim import io
+
+    code, stdout, stderr, folder = background.wait("tank")
+    assert code == 0, stdout[-2000:] + stderr[-2000:]
+    cfg = resolve_case_config(get_case("hydrostatic"), None, tank_sets(*SUITE_TANK))
+    _check(*_measure(cfg, io.read_log(folder / "run"), *SUITE_TANK))
 
 
 @pytest.mark.slow
