@@ -172,7 +172,9 @@ def load_toml(path: str | Path | None) -> dict[str, Any]:
     if not p.is_file():
         raise UserError(f"Configuration file '{p}' does not exist; check the path given to --config.")
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        from .io import loads_toml
+
+        data = loads_toml(p.read_text(encoding="utf-8"))
     except UnicodeDecodeError:
         raise UserError(f"Configuration file '{p}' is not UTF-8 text; save it as UTF-8.") from None
     except tomllib.TOMLDecodeError as exc:

@@ -192,6 +192,27 @@ FORMAT_VERSION = 1
 SCALARS = {"t": np.float64, "step": np.int64, "d": np.float64, "removed": np.int64}
 
 
+def loads_json(text: str) -> Any:
+    """``json.loads`` whose nesting beyond Python's recursion limit is a ``json.JSONDecodeError``
+    (a file nested a few thousand deep would otherwise end the command in a ``RecursionError``),
+    so that the caller's sentence for a damaged file names it."""
+    try:
+        return json.loads(text)
+    except RecursionError:
+        raise json.JSONDecodeError("nested too deeply", text[:0], 0) from None
+
+
+def loads_toml(text: str) -> dict:
+    """``tomllib.loads`` whose nesting beyond Python's recursion limit is a ``TOMLDecodeError``
+    (as :func:`loads_json`)."""
+    import tomllib
+
+    try:
+        return tomllib.loads(text)
+    except RecursionError:
+        raise tomllib.TOMLDecodeError("arrays or tables nested too deeply") from None
+
+
 @contextmanager
 def atomic_path(path: str | Path, suffix: str | None = None):
     """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
@@ -626,7 +647,7 @@ def read_run_toml(path: str | Path, *, missing_ok: bool = False) -> dict[str, An
             return {}
         raise UserError(f"'{path}' does not exist; it is written when a run starts (falling-water run).")
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
+        return loads_toml(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise UserError(f"'{path}' is not a readable TOML file ({exc}); run the case again "
                         f"into an empty folder.") from None
@@ -668,7 +689,7 @@ def read_breakup_json(path: str | Path, *, numbers: tuple[str, ...] = BREAKUP_NU
         raise UserError(f"'{path}' does not exist; run the falling_water case first "
                         f"(falling-water run falling_water --out {run_dir}).")
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = loads_json(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise UserError(f"'{path}' is not valid JSON ({exc}); run the falling_water case again.") from None
     if not isinstance(data, dict):
@@ -738,7 +759,7 @@ def read_nappe_json(path: str | Path) -> dict[str, Any]:
     if not path.is_file():
         raise UserError(f"'{path}' does not exist; {fix}.")
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = loads_json(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise UserError(f"'{path}' is not valid JSON ({exc}); {fix}.") from None
     if not isinstance(data, dict) or data.get("format_version") != NAPPE_FORMAT_VERSION:
@@ -832,13 +853,13 @@ def read_log(run_dir: str | Path) -> list[dict[str, Any]]:
         lines = text.splitlines()
         if lines and not text.endswith("\n"):
             try:
-                json.loads(lines[-1])
+                loads_json(lines[-1])
             except json.JSONDecodeError:
                 import warnings
 
                 warnings.warn(f"'{p}' ends in a torn line (a write cut off); it is left out.", stacklevel=2)
                 lines = lines[:-1]
-        rows = [json.loads(line) for line in lines if line.strip()]
+        rows = [loads_json(line) for line in lines if line.strip()]
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise UserError(f"'{p}' is damaged ({type(exc).__name__}); the run cannot be continued from it: "
                         f"start a new run in an empty folder.") from None
@@ -914,7 +935,19 @@ def prepare_run_dir(out: str | Path, *, resume: bool = False) -> Path:
     if not resume and list_frames(out):
         raise UserError(f"The output folder '{out}' already holds a run; choose an empty --out "
                         f"folder, or continue it with --resume.")
+    for name in RUN_FILES:
+        p = out / name
+        if not p.is_symlink() and p.exists() and not p.is_file():    # a link is replaced, not written through
+            what = "a folder" if p.is_dir() else "not a plain file"
+            raise UserError(f"'{p}' is {what}, where a run writes its own {name}; move it away, or start "
+                            f"the run in an empty folder.")
     return out
+
+
+#: the files of its own a run writes into its folder (beside the frames): where one exists as a folder
+#: (or a device, a pipe), the run is refused before it changes anything
+RUN_FILES = ("checkpoint.npz", "log.jsonl", "run.toml", "series.pvd", "walls.json", "breakup.json",
+             "nappe.json", "last_good.npz")
 
 
 class RunWriter:
@@ -1106,7 +1139,7 @@ def read_walls(path: str | Path) -> dict[str, Any]:
     if not path.is_file():
         raise UserError(f"Walls file '{path}' does not exist; re-run the simulation to write it.")
     try:
-        data = json.loads(path.read_text())
+        data = loads_json(path.read_text())
     except (OSError, ValueError, UnicodeDecodeError) as exc:
         raise UserError(f"'{path}' is not a readable walls file ({exc}); re-run the simulation.") from None
     if not isinstance(data, dict) or "walls" not in data or "format_version" not in data:

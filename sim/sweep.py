@@ -33,6 +33,7 @@ from __future__ import annotations
 import csv
 import itertools
 import json
+import math
 import re
 import time
 import tomllib
@@ -64,7 +65,9 @@ def load_grid_file(path) -> tuple[dict[str, list[str]], dict[str, str]]:
     if not p.is_file():
         raise UserError(f"Grid file '{p}' does not exist; check the path given to --grid-file.")
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        from .io import loads_toml
+
+        data = loads_toml(p.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise UserError(f"Grid file '{p}' is not valid TOML ({exc}); fix it.") from None
     extra = sorted(set(data) - {"grid", "set"})
@@ -87,9 +90,20 @@ def _text(v) -> str:
     return ("true" if v else "false") if isinstance(v, bool) else str(v)
 
 
+#: the most points a sweep takes (each is a run folder): a larger product is refused before its list
+#: is built
+MAX_POINTS = 10_000
+
+
 def points(grid: dict[str, list[str]]) -> list[dict[str, str]]:
-    """The Cartesian product of the grid, the first parameter varying slowest."""
+    """The Cartesian product of the grid, the first parameter varying slowest (at most
+    :data:`MAX_POINTS`, else a :class:`UserError`)."""
     names = list(grid)
+    n = math.prod(len(grid[k]) for k in names)
+    if n > MAX_POINTS:
+        sizes = " x ".join(f"{len(grid[k])} {k}" for k in names)
+        raise UserError(f"The grid makes {n:,} points ({sizes}), more than the {MAX_POINTS:,} a sweep takes; "
+                        f"give fewer values, or split it into several sweeps.")
     return [dict(zip(names, combo)) for combo in itertools.product(*(grid[n] for n in names))]
 
 

@@ -255,3 +255,79 @@ def test_a_link_planted_where_the_toolkit_makes_a_folder_is_refused_and_its_targ
     assert rc == 2, err
     assert "is a link" in err and err.count("\n") == 0, err
     assert sorted((p.name, p.read_bytes()) for p in victim.iterdir()) == before
+
+
+def _tree(folder):
+    return sorted((str(p.relative_to(folder)), p.is_dir() or p.read_bytes()) for p in folder.rglob("*"))
+
+
+DEEP_TOML = "a = " + "[" * 5000 + "]" * 5000 + "\n"
+
+
+@pytest.mark.parametrize("what", ["config", "camera", "geometry", "walls"])
+def test_a_file_nested_thousands_deep_is_one_sentence_naming_it(small_run, tmp_path, capsys, what):
+    """TOML and JSON nested beyond Python's recursion limit used to end the command in a
+    RecursionError (exit 1, no file named)."""
+    import shutil
+
+    deep = tmp_path / "deep.toml"
+    deep.write_text(DEEP_TOML)
+    run = tmp_path / "run"
+    shutil.copytree(small_run, run)
+    if what == "walls":
+        (run / "walls.json").write_text('{"walls": ' + "[" * 5000 + "]" * 5000 + "}")
+        named = run / "walls.json"
+    else:
+        named = deep
+    argv = {"config": ["run", "dam_break", "--out", str(tmp_path / "r"), "--config", str(deep)],
+            "camera": ["render", str(run), "--out", str(tmp_path / "x.png"), "--camera", str(deep)],
+            "geometry": ["run", "scene", "--geometry", str(deep), "--out", str(tmp_path / "g")],
+            "walls": ["render", str(run), "--out", str(tmp_path / "x.png"), "--width", "64", "--height", "36",
+                      "--quiet"]}[what]
+    rc = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert rc == 2, err
+    assert err.count("\n") == 0 and str(named) in err and "nested too deeply" in err, err
+    assert not (tmp_path / "x.png").exists() and not (tmp_path / "r").exists()
+
+
+def test_a_resume_that_finds_a_folder_where_its_checkpoint_goes_changes_nothing(small_run, tmp_path, capsys):
+    """A folder named checkpoint.npz made the resume take the run for one killed before its first
+    checkpoint: it deleted the frames and the log, started over, and then failed."""
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(small_run, run)
+    (run / "checkpoint.npz").unlink()
+    (run / "checkpoint.npz").mkdir()
+    before = _tree(run)
+    rc = main(["run", "dam_break", "--out", str(run), "--resume", "--set", "d=0.03", "--set", "t_end=0.03",
+               "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and err.count("\n") == 0 and "checkpoint.npz' is a folder" in err, err
+    assert _tree(run) == before
+
+
+def test_mist_from_a_run_checks_its_options_before_it_writes_the_runs_breakup_point(small_run, tmp_path, capsys):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(small_run, run)
+    (run / "breakup.json").unlink(missing_ok=True)
+    before = _tree(run)
+    rc = main(["mist", "--out", str(tmp_path / "m"), "--from-run", str(run), "--set", "n_mist=nan"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "n_mist" in err, err
+    assert _tree(run) == before
+
+
+def test_a_grid_of_more_points_than_a_sweep_takes_is_refused_before_its_list_is_built(tmp_path, capsys):
+    """Six grids of 40 values (4.1e9 points) used to hang while the list of points was built."""
+    from sim import sweep
+
+    grids = [f"{k}=" + ",".join(str(1 + i) for i in range(40)) for k in ("d", "a", "t_end", "nu", "rho", "g")]
+    argv = ["sweep", "dam_break", "--out", str(tmp_path / "sw")] + [x for g in grids for x in ("--grid", g)]
+    rc = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "4,096,000,000 points" in err and f"{sweep.MAX_POINTS:,}" in err, err
+    assert not (tmp_path / "sw").exists()

@@ -225,7 +225,9 @@ def _load_geometry(p: Path, path) -> Scene:
         raise UserError(f"The geometry file '{path}' does not exist; check the path.")
     data = p.read_bytes()
     try:
-        raw = tomllib.loads(data.decode("utf-8"))
+        from ..io import loads_toml
+
+        raw = loads_toml(data.decode("utf-8"))
     except UnicodeDecodeError:
         raise UserError(f"The geometry file '{path}' is not UTF-8 text; save it as UTF-8.") from None
     except tomllib.TOMLDecodeError as exc:

@@ -81,14 +81,20 @@ def ensure_breakup(run_dir: str | Path) -> bool:
 def config_from_args(args) -> MistConfig:
     """Resolve the :class:`MistConfig` of a parsed ``mist`` command line."""
     raw = load_toml(getattr(args, "config", None))
+    sets = parse_sets(getattr(args, "set", None))
     if getattr(args, "from_run", None):
+        # the options are checked before the run folder gets its breakup.json: a refused command
+        # leaves the folder as it was
+        d = read_run_d(args.from_run)
+        build_config(MistConfig, {**raw, **({"d": d} if d is not None else {}), **sets}, context="the mist model",
+                     listing="falling-water params mist")
         if ensure_breakup(args.from_run) and not getattr(args, "quiet", False):
             print(f"wrote {Path(args.from_run) / 'breakup.json'} (the run's breakup point, from its isolations)")
         raw.update(read_breakup(args.from_run))
         d = read_run_d(args.from_run)
         if d is not None:
             raw["d"] = d
-    raw.update(parse_sets(getattr(args, "set", None)))
+    raw.update(sets)
     return build_config(MistConfig, raw, context="the mist model", listing="falling-water params mist")
 
 
