@@ -12,7 +12,9 @@ Tiers and tolerances:
   version had) comes out dark and blue.
 * A small still of a synthetic run (a block of water on a floor, two drops)
   at 96x54: a real picture (grey standard deviation above 20) with the
-  raster's structure (SSIM of the grey images above 0.5).
+  raster's structure (SSIM of the grey images above 0.5), and no fireflies
+  (at most 2 pixels 60 grey levels above the median of their 3x3
+  neighbourhood; a rough water surface, GGX alpha 1/60, gave 16).
 * The sky map runs from the horizon's colour to the colour at the top of the
   image, linear in the sine of the elevation, as the other backends draw it.
 * Without Mitsuba the backend says in one sentence how to install it.
@@ -76,8 +78,16 @@ def test_a_still_is_a_real_picture_with_the_rasters_structure(tmp_path):
         path = render(scene, tmp_path / f"{backend}.png", backend, width=96, height=54, quality="draft")
         grey[backend] = read_png(path).astype(float) @ np.array([0.299, 0.587, 0.114])
     s = structural_similarity(grey["raster"], grey["mitsuba"], data_range=255.0)
-    print(f"mitsuba grey std {grey['mitsuba'].std():.1f}, SSIM against the raster {s:.3f}")
-    assert grey["mitsuba"].std() > 20.0 and s > 0.5
+    spots = fireflies(grey["mitsuba"])
+    print(f"mitsuba grey std {grey['mitsuba'].std():.1f}, SSIM against the raster {s:.3f}, fireflies {spots}")
+    assert grey["mitsuba"].std() > 20.0 and s > 0.5 and spots <= 2
+
+
+def fireflies(grey, level: float = 60.0) -> int:
+    """Pixels ``level`` grey levels or more above the median of their 3x3 neighbourhood."""
+    from scipy.ndimage import median_filter
+
+    return int((grey - median_filter(grey, 3) > level).sum())
 
 
 def test_the_sky_map_runs_from_the_horizon_to_the_top_of_the_image():

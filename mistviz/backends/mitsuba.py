@@ -4,9 +4,16 @@ The same backend-neutral :class:`~mistviz.scene.Scene` as the raster and
 POV-Ray backends, drawn by a volumetric path tracer (Mitsuba's ``volpath``)
 that solves the light transport the other two approximate:
 
-* water (a material of ``ior > 1``): a dielectric of that index (1.33), rough
-  by ``1 / specular_power`` (a nearly smooth sheet), so that Fresnel
-  reflection and total internal reflection come out of the optics; inside
+* water (a material of ``ior > 1``): a smooth dielectric of that index
+  (1.33), so that Fresnel reflection and total internal reflection come out
+  of the optics. Smooth, not rough: a path tracer reaches the sun (a
+  directional light) through a nearly smooth interface only by next-event
+  estimation on its narrow lobe, which turns the sun's caustics into
+  isolated white pixels (fireflies: 286 in a 320x180 still of a falling-water
+  frame at 64 samples per pixel, none with the smooth surface); a smooth surface has no such paths, so the light the sun sends
+  through the water onto what lies under it is left out (it is lit by the
+  sky through the surface) and the sun's glints on the water are not drawn;
+  inside
   it a homogeneous medium of the material's ``absorption`` (1/m), so that
   deep water takes its tint and a thin sheet stays clear;
 * the structure and the ground: Lambertian surfaces of their colours (the
@@ -68,8 +75,6 @@ SKY_RADIANCE = 1.0
 SUN_IRRADIANCE = np.pi * C.GROUND_DIFFUSE
 #: the ground and backdrop extend this many scene diagonals, as the raster's
 GROUND_EXTENT = C.EXTENT_FACTOR
-#: the steepest roughness a water surface gets (GGX alpha)
-MAX_WATER_ROUGHNESS = 0.3
 #: single-scattering albedo of the mist at most (water drops in visible light: 1 - 1e-5 or closer)
 MAX_ALBEDO = 0.99999
 OPTIONS = ("progress",)
@@ -154,9 +159,7 @@ def _rgb(c) -> dict:
 
 
 def _water_bsdf(mat) -> dict:
-    alpha = min(MAX_WATER_ROUGHNESS, 1.0 / max(float(mat.specular_power), 1.0))
-    return {"type": "roughdielectric", "distribution": "ggx", "alpha": alpha,
-            "int_ior": float(mat.ior), "ext_ior": 1.0}
+    return {"type": "dielectric", "int_ior": float(mat.ior), "ext_ior": 1.0}
 
 
 def _water_medium(mat) -> dict | None:
