@@ -277,12 +277,14 @@ def _ground(mi, scene: Scene) -> dict:
     return out
 
 
-def scene_dict(scene: Scene, width: int, height: int, quality: str = "draft") -> dict:
-    """The Mitsuba scene (a dict for ``mitsuba.load_dict``) of ``scene`` at that size."""
+def scene_dict(scene: Scene, width: int, height: int, quality: str = "draft", spp: int | None = None) -> dict:
+    """The Mitsuba scene (a dict for ``mitsuba.load_dict``) of ``scene`` at that size
+    (``spp``: samples per pixel, else the preset's)."""
     variant()
     import mitsuba as mi
 
     q = QUALITY[C.check_quality(quality)]
+    spp = int(spp or q.spp)
     cam = scene.camera
     T = mi.ScalarTransform4f
     d: dict = {
@@ -295,7 +297,7 @@ def scene_dict(scene: Scene, width: int, height: int, quality: str = "draft") ->
                                            up=list(map(float, cam.view_up))),
                    "film": {"type": "hdrfilm", "width": int(width), "height": int(height),
                             "rfilter": {"type": "gaussian"}, "pixel_format": "rgb"},
-                   "sampler": {"type": "independent", "sample_count": q.spp}},
+                   "sampler": {"type": "independent", "sample_count": spp}},
         "sky": {"type": "envmap", "bitmap": mi.Bitmap(sky_map(scene)), "scale": 1.0},
     }
     for k, lt in enumerate(scene.lights):
@@ -352,10 +354,11 @@ def render(scene: Scene, out_png: str | Path, *, width: int = 640, height: int =
     variant()
     import mitsuba as mi
 
-    d = scene_dict(scene, width, height, quality)
-    q = QUALITY[quality]
-    loaded = mi.load_dict(d)
-    img = mi.render(loaded, spp=int(spp or q.spp))
+    spp = int(spp or QUALITY[quality].spp)
+    if spp < 1:
+        raise UserError(f"{spp} samples per pixel cannot make an image; give 1 or more.")
+    loaded = mi.load_dict(scene_dict(scene, width, height, quality, spp))
+    img = mi.render(loaded, spp=spp)
     rgb = np.asarray(mi.Bitmap(img).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=True))
     rgb8 = np.round(np.clip(np.nan_to_num(rgb[..., :3], nan=0.0), 0.0, 1.0) * 255.0).astype(np.uint8)
     return C.save_png(rgb8, out)
