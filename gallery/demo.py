@@ -11,7 +11,7 @@ command a user can also type), then the comparison of the two backends
    clouds at the breakup point of this run);
 3. ``falling-water render runs/demo --backend raster ...`` and
    ``--backend povray --quality draft`` (the paper's Fig. 4, 1280 x 720);
-4. ``gallery/compare_raster_povray.py runs/demo`` (side by side, difference, SSIM).
+4. ``gallery/compare_raster_povray.py runs/demo`` (side by side, difference, SSIM; ``compare_backends.py`` adds the path tracer).
 
 Stills go to ``gallery/out/``. Takes a few minutes on 2 cores (the
 simulation is most of it). A finished run in ``runs/demo`` is reused, an

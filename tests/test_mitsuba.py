@@ -29,6 +29,11 @@ import pytest
 
 from mistviz.scene import MIST, Background, Camera, Scene, VolumeLayer
 
+#: the overlap of a backend's mist region with Mitsuba's, at least (measured: the raster 0.37,
+#: POV-Ray 0.41; the path tracer's noise at 32 samples frays its region's edge), and the ratio of
+#: their mean brightness there, within this of 1 (raster 0.91, POV-Ray 1.16)
+MIST_IOU, MIST_TOLERANCE = 0.25, 0.25
+
 pytestmark = pytest.mark.skipif(importlib.util.find_spec("mitsuba") is None,
                                 reason="Mitsuba 3 is not installed (pip install 'falling-water[mitsuba]')")
 
@@ -61,7 +66,24 @@ def test_a_white_cloud_under_a_white_sky_is_the_sky(tmp_path):
     assert np.abs(mean - sky).max() <= 6.0 and np.ptp(mean) <= 2.0
 
 
+def _compare_module():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "gallery" / "compare_backends.py"
+    spec = importlib.util.spec_from_file_location("compare_backends", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _iou(a, b) -> float:
+    return float((a & b).sum() / max((a | b).sum(), 1))
+
+
 def test_a_still_is_a_real_picture_with_the_rasters_structure(tmp_path):
+    from dataclasses import replace
+
     from skimage.metrics import structural_similarity
 
     from mistviz.backends import render
@@ -71,16 +93,68 @@ def test_a_still_is_a_real_picture_with_the_rasters_structure(tmp_path):
 
     from test_render_cli import _state
 
+    cmp = _compare_module()
     cfg = look_config("default").replace(layers=("structure", "slab", "beads"), aspect=96 / 54)
     scene = build_scene(snapshot_dict(_state(0.0, 0.0)), cfg)
-    grey = {}
+    img, dry = {}, {}
     for backend in ("raster", "mitsuba"):
-        path = render(scene, tmp_path / f"{backend}.png", backend, width=96, height=54, quality="draft")
-        grey[backend] = read_png(path).astype(float) @ np.array([0.299, 0.587, 0.114])
+        img[backend] = read_png(render(scene, tmp_path / f"{backend}.png", backend, width=96, height=54,
+                                       quality="draft")).astype(float)
+        dry[backend] = read_png(render(replace(scene, layers=("structure",)), tmp_path / f"{backend}_dry.png",
+                                       backend, width=96, height=54, quality="draft")).astype(float)
+    grey = {b: im @ np.array([0.299, 0.587, 0.114]) for b, im in img.items()}
     s = structural_similarity(grey["raster"], grey["mitsuba"], data_range=255.0)
     spots = fireflies(grey["mitsuba"])
-    print(f"mitsuba grey std {grey['mitsuba'].std():.1f}, SSIM against the raster {s:.3f}, fireflies {spots}")
+    # the water's region: the pixels the water changes against the same still without it
+    water = {b: np.abs(img[b] - dry[b]).max(axis=2) > cmp.WATER_LEVEL for b in img}
+    iou = _iou(water["raster"], water["mitsuba"])
+    print(f"mitsuba grey std {grey['mitsuba'].std():.1f}, SSIM against the raster {s:.3f}, fireflies {spots}, "
+          f"water region IoU {iou:.3f} ({100 * water['mitsuba'].mean():.1f} % of the pixels)")
     assert grey["mitsuba"].std() > 20.0 and s > 0.5 and spots <= 2
+    assert water["mitsuba"].mean() > 0.08 and iou >= 0.7
+    # the wrong renderer, one that leaves the water out, draws no water region
+    assert _iou(water["raster"], np.abs(dry["mitsuba"] - dry["mitsuba"]).max(axis=2) > cmp.WATER_LEVEL) < 0.1
+
+
+def test_the_mist_is_where_and_as_bright_as_the_path_tracer_draws_it(tmp_path):
+    """A sunlit cloud under a daylight sky (the sun behind it, where the mist shows in all
+    three backends): each backend's mist region overlaps Mitsuba's and is as bright within
+    MIST_TOLERANCE; Mitsuba without its mist, or with a tenth of its extinction, fails."""
+    import shutil
+    from dataclasses import replace
+
+    from mistviz.backends import render
+    from mistviz.backends.common import read_png
+    from mistviz.scene import Light
+
+    from test_mist_render import mist_scene
+
+    cmp = _compare_module()
+    sun = (Light(position=(0.3, 0.5, -1.5), intensity=1.0, kind="directional"),)
+    sky = Background(ground_y=None, backdrop_z=None)
+    scene = mist_scene(30.0, background=sky, lights=sun)
+
+    def draw(sc, backend, name):
+        kw = {"spp": 32} if backend == "mitsuba" else {}
+        return read_png(render(sc, tmp_path / f"{name}.png", backend, width=96, height=72, quality="draft",
+                               **kw)).astype(float)
+
+    backends = ["raster", "mitsuba"] + (["povray"] if shutil.which("povray") else [])
+    img = {b: draw(scene, b, b) for b in backends}
+    bg = {b: draw(replace(scene, layers=()), b, f"{b}_bg") for b in backends}
+    thin = draw(mist_scene(30.0, background=sky, lights=sun, extinction_factor=0.1), "mitsuba", "thin")
+    ok = lambda m: m["iou"] >= MIST_IOU and abs(m["ratio"] - 1.0) <= MIST_TOLERANCE   # noqa: E731
+    for b in backends:
+        if b == "mitsuba":
+            continue
+        m = cmp.mist_metrics(img[b], bg[b], img["mitsuba"], bg["mitsuba"])
+        print(b, {k: round(v, 3) for k, v in m.items()})
+        assert m["fraction"] > 0.08 and ok(m), (b, m)
+        # the wrong path tracer: no mist, or a tenth of its optical depth
+        for wrong in (bg["mitsuba"], thin):
+            bad = cmp.mist_metrics(img[b], bg[b], wrong, bg["mitsuba"])
+            print(b, "against a wrong Mitsuba", {k: round(v, 3) for k, v in bad.items()})
+            assert not bad["fraction"] > 0.08 or not ok(bad), bad
 
 
 def fireflies(grey, level: float = 60.0) -> int:

@@ -5,7 +5,9 @@ of water with two mist-carrying drops, two frames). Each script must write its
 images at the quick size, print what it wrote, and, without a run folder, say
 in one sentence which command makes it and exit 2. The comparison script's
 metrics are recomputed from the images it wrote (SSIM within 1e-9, the mean
-difference within 1e-9 levels).
+difference within 1e-9 levels), for the two-way alias and for the three-way
+comparison with the path tracer; without Mitsuba the three-way one runs
+two-way and says so in one sentence.
 """
 
 from __future__ import annotations
@@ -45,6 +47,8 @@ def run_dir(tmp_path_factory) -> Path:
 @pytest.mark.parametrize("name, command", [
     ("fig4_falling_water", "falling-water run falling_water --out runs/falling_water_quick"),
     ("compare_raster_povray", "falling-water run falling_water --out runs/falling_water_quick"),
+    ("compare_backends", "falling-water run falling_water --out runs/falling_water_quick"),
+    ("triptych_1080p", "falling-water demo --out gallery/out"),
     ("dam_break_stills", "falling-water run dam_break --out runs/dam_break"),
 ])
 def test_missing_run_folder_names_the_command(name, command, tmp_path, capsys):
@@ -98,3 +102,55 @@ def test_dam_break_stills_pick_frames_across_the_run(run_dir, tmp_path, capsys):
     assert a.shape == (mod.QUICK_SIZE[1], mod.QUICK_SIZE[0], 3)
     assert np.abs(a - b).mean() > 0.5  # the water moved
     assert (tmp_path / "dam_break_stills_raster.png").is_file()
+
+
+needs_mitsuba = pytest.mark.skipif(importlib.util.find_spec("mitsuba") is None,
+                                   reason="Mitsuba 3 is not installed (pip install 'falling-water[mitsuba]')")
+
+
+@pytest.mark.slow
+@needs_povray
+@needs_mitsuba
+def test_compare_backends_three_ways(run_dir, tmp_path, capsys):
+    import itertools
+    import re
+
+    mod = _load("compare_backends")
+    assert mod.main([str(run_dir), "--size", "96", "54", "--mitsuba-spp", "8", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    img = {b: read_png(tmp_path / f"compare_{b}.png").astype(float) for b in ("raster", "povray", "mitsuba")}
+    blocks = re.findall(r"^(\S+) vs (\S+):\nwhole image:\s+SSIM ([0-9.]+)\s+mean \|difference\| ([0-9.]+)", out, re.M)
+    assert [(a, b) for a, b, *_ in blocks] == [("raster", "POV-Ray"), ("raster", "Mitsuba"), ("POV-Ray", "Mitsuba")]
+    for (a, b), (_, _, ssim, mad) in zip(itertools.combinations(("raster", "povray", "mitsuba"), 2), blocks):
+        m = mod.compare(img[a], img[b])
+        assert float(ssim) == pytest.approx(m["ssim"], abs=1e-4) and float(mad) == pytest.approx(m["mad"], abs=0.01)
+        assert 0.3 < m["ssim"] < 1.0          # the same scene and camera, not the same image
+    assert (tmp_path / "compare_difference_raster_mitsuba.png").is_file()
+    assert (tmp_path / "compare_backends.txt").read_text().count("background only:") == 3
+
+
+def test_compare_backends_without_mitsuba_is_two_way(run_dir, tmp_path, capsys, monkeypatch):
+    from mistviz.backends import mitsuba, povray
+
+    monkeypatch.setattr(mitsuba, "unavailable_reason", lambda: mitsuba.INSTALL_HINT)
+    monkeypatch.setattr(povray, "unavailable_reason", lambda: None)
+    monkeypatch.setattr(povray, "render", _fake_povray)
+    mod = _load("compare_backends")
+    assert mod.main([str(run_dir), "--size", "48", "27", "--out", str(tmp_path)]) == 0
+    out, err = capsys.readouterr()
+    notes = [x for x in err.splitlines() if x.strip()]
+    assert len(notes) == 1 and "without Mitsuba" in notes[0] and "pip install" in notes[0]
+    assert "raster vs POV-Ray:" in out and "vs Mitsuba" not in out and not (tmp_path / "compare_mitsuba.png").exists()
+    # asked for by name, a missing backend is an error of one sentence
+    rc = mod.main([str(run_dir), "--size", "48", "27", "--backends", "raster", "mitsuba", "--out", str(tmp_path)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "pip install 'falling-water[mitsuba]'" in err[0]
+
+
+def _fake_povray(scene, out_png, *, width, height, **kw):
+    """A stand-in for POV-Ray: the raster's image of the scene, a little darker."""
+    from mistviz.backends import raster
+    from mistviz.backends.common import save_png
+
+    p = raster.render(scene, out_png, width=width, height=height, quality="draft")
+    return save_png((read_png(p) * 0.9).astype(np.uint8), p)
