@@ -1,5 +1,5 @@
 """Raster, ray-traced and path-traced: the same scene from each backend, their differences and metrics.
-==================================================================================================
+====================================================================================================
 
 Renders one frame of a run folder (or, with ``--test-scene``, the fixed
 synthetic scene of :mod:`mistviz.backends.testscene`) with the raster, the

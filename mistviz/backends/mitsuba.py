@@ -344,11 +344,13 @@ def scene_dict(scene: Scene, width: int, height: int, quality: str = "draft", sp
 
 
 def render(scene: Scene, out_png: str | Path, *, width: int = 640, height: int = 480,
-           quality: str = "draft", progress: bool = False, spp: int | None = None) -> Path:
+           quality: str = "draft", progress: bool = False, spp: int | None = None, seed: int = 0) -> Path:
     """Path-trace ``scene`` into ``out_png`` (written by a temporary name and renamed).
 
-    ``spp`` overrides the preset's samples per pixel (the error-against-time
-    study of the backends uses it)."""
+    ``spp`` overrides the preset's samples per pixel and ``seed`` picks the
+    random sequence (the error-against-time study of the backends uses
+    both: a reference of another seed is independent of the image it
+    scores)."""
     out = C.check_output(out_png)
     width, height = C.check_size(width, height)
     variant()
@@ -358,7 +360,7 @@ def render(scene: Scene, out_png: str | Path, *, width: int = 640, height: int =
     if spp < 1:
         raise UserError(f"{spp} samples per pixel cannot make an image; give 1 or more.")
     loaded = mi.load_dict(scene_dict(scene, width, height, quality, spp))
-    img = mi.render(loaded, spp=spp)
+    img = mi.render(loaded, spp=spp, seed=int(seed))
     rgb = np.asarray(mi.Bitmap(img).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=True))
     rgb8 = np.round(np.clip(np.nan_to_num(rgb[..., :3], nan=0.0), 0.0, 1.0) * 255.0).astype(np.uint8)
     return C.save_png(rgb8, out)
