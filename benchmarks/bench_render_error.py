@@ -23,7 +23,7 @@ reference's own noise (at ``REFERENCE_SPP``: about half that of the
 
 Writes ``benchmarks/out/render_error.txt`` (the table), ``.json`` and the
 plot ``render_error.png`` (``--figure`` puts it elsewhere). The default
-240x135 with a 1024-sample reference takes about 15 minutes on 2 cores, most
+240x135 with a 1024-sample reference takes about 8 minutes on 2 shared cores, most
 of it the reference; ``--quick``: 96x54, a 128-sample reference, a minute.
 
 Usage: ``python benchmarks/bench_render_error.py RUN_DIR [--frame N|last] [--quick] [--size W H]

@@ -25,7 +25,7 @@ They are printed and written to ``gallery/out/compare_backends.txt``
 (``compare_raster_povray.txt`` by the two-way alias
 ``gallery/compare_raster_povray.py``).
 
-Takes a few minutes at 960x540 on 2 cores with the ``draft`` presets (most
+Takes about 3.5 minutes at 960x540 on 2 shared cores with the ``draft`` presets (most
 of it Mitsuba; about 15 s without it); ``--quick``: 160x90.
 
 Usage: ``python gallery/compare_backends.py [RUN_DIR] [--frame N|last]
