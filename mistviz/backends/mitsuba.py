@@ -6,16 +6,17 @@ that solves the light transport the other two approximate:
 
 * water (a material of ``ior > 1``): a smooth dielectric of that index
   (1.33), so that Fresnel reflection and total internal reflection come out
-  of the optics. Smooth, not rough: a path tracer reaches the sun (a
+  of the optics, and inside it a homogeneous medium of the material's
+  ``absorption`` (1/m), so that deep water takes its tint and a thin sheet
+  stays clear. Smooth, not rough: a path tracer reaches the sun (a
   directional light) through a nearly smooth interface only by next-event
   estimation on its narrow lobe, which turns the sun's caustics into
-  isolated white pixels (fireflies: 286 in a 320x180 still of a falling-water
-  frame at 64 samples per pixel, none with the smooth surface); a smooth surface has no such paths, so the light the sun sends
-  through the water onto what lies under it is left out (it is lit by the
-  sky through the surface) and the sun's glints on the water are not drawn;
-  inside
-  it a homogeneous medium of the material's ``absorption`` (1/m), so that
-  deep water takes its tint and a thin sheet stays clear;
+  isolated white pixels (fireflies: 286 in a 320x180 still of a
+  falling-water frame at 64 samples per pixel, none with the smooth
+  surface). A smooth surface has no such paths, so the light the sun sends
+  through the water onto what lies under it is left out (that is lit by
+  the sky through the surface) and the sun's glints on the water are not
+  drawn;
 * the structure and the ground: Lambertian surfaces of their colours (the
   grass as the same tiling image the other backends use);
 * the mist (and any other volume layer): a heterogeneous medium whose
