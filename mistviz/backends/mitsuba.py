@@ -4,11 +4,19 @@ The same backend-neutral :class:`~mistviz.scene.Scene` as the raster and
 POV-Ray backends, drawn by a volumetric path tracer (Mitsuba's ``volpath``)
 that solves the light transport the other two approximate:
 
-* water (a material of ``ior > 1``): a dielectric of that index (1.33), rough
-  by ``1 / specular_power`` (a nearly smooth sheet), so that Fresnel
-  reflection and total internal reflection come out of the optics; inside
-  it a homogeneous medium of the material's ``absorption`` (1/m), so that
-  deep water takes its tint and a thin sheet stays clear;
+* water (a material of ``ior > 1``): a smooth dielectric of that index
+  (1.33), so that Fresnel reflection and total internal reflection come out
+  of the optics, and inside it a homogeneous medium of the material's
+  ``absorption`` (1/m), so that deep water takes its tint and a thin sheet
+  stays clear. Smooth, not rough: a path tracer reaches the sun (a
+  directional light) through a nearly smooth interface only by next-event
+  estimation on its narrow lobe, which turns the sun's caustics into
+  isolated white pixels (fireflies: 286 in a 320x180 still of a
+  falling-water frame at 64 samples per pixel, none with the smooth
+  surface). A smooth surface has no such paths, so the light the sun sends
+  through the water onto what lies under it is left out (that is lit by
+  the sky through the surface) and the sun's glints on the water are not
+  drawn;
 * the structure and the ground: Lambertian surfaces of their colours (the
   grass as the same tiling image the other backends use);
 * the mist (and any other volume layer): a heterogeneous medium whose
@@ -68,8 +76,6 @@ SKY_RADIANCE = 1.0
 SUN_IRRADIANCE = np.pi * C.GROUND_DIFFUSE
 #: the ground and backdrop extend this many scene diagonals, as the raster's
 GROUND_EXTENT = C.EXTENT_FACTOR
-#: the steepest roughness a water surface gets (GGX alpha)
-MAX_WATER_ROUGHNESS = 0.3
 #: single-scattering albedo of the mist at most (water drops in visible light: 1 - 1e-5 or closer)
 MAX_ALBEDO = 0.99999
 OPTIONS = ("progress",)
@@ -154,9 +160,7 @@ def _rgb(c) -> dict:
 
 
 def _water_bsdf(mat) -> dict:
-    alpha = min(MAX_WATER_ROUGHNESS, 1.0 / max(float(mat.specular_power), 1.0))
-    return {"type": "roughdielectric", "distribution": "ggx", "alpha": alpha,
-            "int_ior": float(mat.ior), "ext_ior": 1.0}
+    return {"type": "dielectric", "int_ior": float(mat.ior), "ext_ior": 1.0}
 
 
 def _water_medium(mat) -> dict | None:
@@ -274,12 +278,14 @@ def _ground(mi, scene: Scene) -> dict:
     return out
 
 
-def scene_dict(scene: Scene, width: int, height: int, quality: str = "draft") -> dict:
-    """The Mitsuba scene (a dict for ``mitsuba.load_dict``) of ``scene`` at that size."""
+def scene_dict(scene: Scene, width: int, height: int, quality: str = "draft", spp: int | None = None) -> dict:
+    """The Mitsuba scene (a dict for ``mitsuba.load_dict``) of ``scene`` at that size
+    (``spp``: samples per pixel, else the preset's)."""
     variant()
     import mitsuba as mi
 
     q = QUALITY[C.check_quality(quality)]
+    spp = int(spp or q.spp)
     cam = scene.camera
     T = mi.ScalarTransform4f
     d: dict = {
@@ -292,7 +298,7 @@ def scene_dict(scene: Scene, width: int, height: int, quality: str = "draft") ->
                                            up=list(map(float, cam.view_up))),
                    "film": {"type": "hdrfilm", "width": int(width), "height": int(height),
                             "rfilter": {"type": "gaussian"}, "pixel_format": "rgb"},
-                   "sampler": {"type": "independent", "sample_count": q.spp}},
+                   "sampler": {"type": "independent", "sample_count": spp}},
         "sky": {"type": "envmap", "bitmap": mi.Bitmap(sky_map(scene)), "scale": 1.0},
     }
     for k, lt in enumerate(scene.lights):
@@ -339,20 +345,23 @@ def scene_dict(scene: Scene, width: int, height: int, quality: str = "draft") ->
 
 
 def render(scene: Scene, out_png: str | Path, *, width: int = 640, height: int = 480,
-           quality: str = "draft", progress: bool = False, spp: int | None = None) -> Path:
+           quality: str = "draft", progress: bool = False, spp: int | None = None, seed: int = 0) -> Path:
     """Path-trace ``scene`` into ``out_png`` (written by a temporary name and renamed).
 
-    ``spp`` overrides the preset's samples per pixel (the error-against-time
-    study of the backends uses it)."""
+    ``spp`` overrides the preset's samples per pixel and ``seed`` picks the
+    random sequence (the error-against-time study of the backends uses
+    both: a reference of another seed is independent of the image it
+    scores)."""
     out = C.check_output(out_png)
     width, height = C.check_size(width, height)
     variant()
     import mitsuba as mi
 
-    d = scene_dict(scene, width, height, quality)
-    q = QUALITY[quality]
-    loaded = mi.load_dict(d)
-    img = mi.render(loaded, spp=int(spp or q.spp))
+    spp = int(spp or QUALITY[quality].spp)
+    if spp < 1:
+        raise UserError(f"{spp} samples per pixel cannot make an image; give 1 or more.")
+    loaded = mi.load_dict(scene_dict(scene, width, height, quality, spp))
+    img = mi.render(loaded, spp=spp, seed=int(seed))
     rgb = np.asarray(mi.Bitmap(img).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=True))
     rgb8 = np.round(np.clip(np.nan_to_num(rgb[..., :3], nan=0.0), 0.0, 1.0) * 255.0).astype(np.uint8)
     return C.save_png(rgb8, out)
