@@ -1,8 +1,8 @@
 """One frame three ways at 1920x1080: raster, POV-Ray final, Mitsuba.
 =====================================================================
 
-The last frame of a run folder (the comparison's scene: structure, surface
-and mist, the default camera) drawn by the three backends at full HD, side
+The last frame of a run folder (the default look's scene: structure,
+surface, white water and mist, the default camera) drawn by the three backends at full HD, side
 by side with their names, in ``gallery/out/triptych_1080p.png`` (each panel
 also alone as ``triptych_<backend>.png``). The raster at ``final``, POV-Ray
 at ``final``, and Mitsuba at ``MITSUBA_SPP`` samples per pixel: the count
@@ -32,7 +32,8 @@ RUN_DIR = ROOT / "runs" / "demo"
 MAKE_RUN = "falling-water demo --out gallery/out"
 OUT = ROOT / "gallery" / "out"
 SIZE, QUICK_SIZE = (1920, 1080), (160, 90)
-LAYERS = ("structure", "surface", "mist")
+#: the layers drawn: the default look's (structure, surface, white water, mist)
+LAYERS = None
 LOOK = "default"
 #: (backend, quality, samples per pixel or None for the preset's, panel title)
 PANELS = (("raster", "final", None, "raster (PyVista), final"),
@@ -77,7 +78,7 @@ def make(args) -> int:
     t = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        scene = scene_for_run(run_dir, frame=frame, aspect=w / h, **{**look(LOOK), "layers": LAYERS})
+        scene = scene_for_run(run_dir, frame=frame, aspect=w / h, **{**look(LOOK), **({"layers": LAYERS} if LAYERS else {})})
     lines = [f"{run_dir.name} t = {scene.t:.3g} s, {w}x{h}; scene {time.perf_counter() - t:.1f} s"]
     panels = []
     for backend, quality, spp, title in PANELS:

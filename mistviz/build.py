@@ -862,7 +862,9 @@ def load_camera(path) -> Camera:
     if not path.is_file():
         raise UserError(f"Camera file '{path}' does not exist; check the path.")
     try:
-        raw = tomllib.loads(path.read_text())
+        from sim.io import loads_toml
+
+        raw = loads_toml(path.read_text())
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise UserError(f"Camera file '{path}' is not valid TOML ({exc}); fix it.") from None
     keys = ("position", "focal_point", "view_up", "view_angle")

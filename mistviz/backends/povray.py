@@ -181,16 +181,21 @@ class Quality:
 # CPU time of 14 (benchmarks/bench_render.py --against); the mist's clouds a
 # little brighter at their cores and edges (raster/POV-Ray mist brightness 0.863
 # at 10 intervals, 0.872 at 14, 0.883 at 20, gallery/compare_raster_povray.py),
-# the shadows sharp and the deepest refractions of the nappe lost. final:
-# antialiasing 0.1 at depth 2 (depth 3 costs twice as much on splashing water,
-# whose refraction triggers supersampling almost everywhere), 40 x 3, the sun's
-# soft shadows.
+# the shadows sharp. final: antialiasing 0.1 at depth 2 (depth 3 costs twice as
+# much on splashing water, whose refraction triggers supersampling almost
+# everywhere), 40 x 3, the sun's soft shadows. Trace levels: a ray that enters
+# the thin nappe at a grazing angle is reflected inside it (total internal
+# reflection) many times before it leaves, and a ray stopped by the level comes
+# out black: on the quick_pool frame at t = 3 s seen without its white water
+# (640x360), the draft at 4 levels left 1,236 black pixels along the nappe, at
+# 16 two; the final at 10 levels 359, at 40 none, for about the same time
+# (adc_bailout ends the rays that no longer add light).
 QUALITY = {
     "draft": Quality(antialias=False, aa_threshold=0.3, aa_depth=2, media_intervals=10,
-                     media_samples=3, max_trace_level=4, water_shadows=False,
+                     media_samples=3, max_trace_level=16, water_shadows=False,
                      mist_lighting=False, sun_samples=1, media_aa_level=3),
     "final": Quality(antialias=True, aa_threshold=0.1, aa_depth=2, media_intervals=40,
-                     media_samples=3, max_trace_level=10, water_shadows=False,
+                     media_samples=3, max_trace_level=40, water_shadows=False,
                      mist_lighting=False, sun_samples=6, media_aa_level=3),
 }
 
