@@ -14,78 +14,75 @@ Usage: ``python gallery/dam_break_stills.py [RUN_DIR] [--backend raster|povray] 
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 import warnings
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(globals().get("__file__", "_common.py")).resolve().parent))
+import _common as common  # noqa: E402  (this folder's; sphinx-gallery runs a script from it, without __file__)
 
-# ---------------------------------------------------------------- constants
-RUN_DIR = ROOT / "runs" / "dam_break"
+RUN_DIR = common.ROOT / "runs" / "dam_break"
 MAKE_RUN = "falling-water run dam_break --out runs/dam_break"
-OUT = ROOT / "gallery" / "out"
+OUT = common.OUT
 FRACTIONS = (0.0, 1 / 3, 2 / 3, 1.0)   # of the run's frames
 LAYERS = ("slab", "beads", "mist")
 SIZE, QUICK_SIZE = (800, 600), (160, 120)
 QUALITY = "draft"
 
 
+# %%
+# Which frames
+# ------------
+# Four frames spread evenly over the run, the first and the last among them
+# (fewer when the run is shorter).
+
 def frame_indices(n_frames: int, fractions=FRACTIONS) -> list[int]:
     """Frame numbers at the given fractions of a run of ``n_frames`` frames."""
     return sorted({min(n_frames - 1, round(f * (n_frames - 1))) for f in fractions})
 
 
-def main(argv=None) -> int:
-    from sim.errors import UserError
+# %%
+# One still a frame
+# -----------------
+# Each frame becomes a scene of the particle system (the slab, the beads, the
+# mist) and is drawn by the chosen backend; a missing or empty run folder is
+# one sentence naming the command that makes it.
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("run_dir", nargs="?", default=str(RUN_DIR))
-    ap.add_argument("--backend", choices=("raster", "povray"), default="raster")
-    ap.add_argument("--quick", action="store_true", help="tiny images")
-    ap.add_argument("--out", default=str(OUT), help="output folder")
-    args = ap.parse_args(argv)
-    try:
-        return run(args)
-    except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-
-
-def run(args) -> int:
+def stills(args) -> int:
+    """Draw the stills of ``args.run_dir`` and the strip of them into ``args.out``."""
     from mistviz.backends import render
     from mistviz.backends.common import read_png
     from mistviz.build import scene_for_run
-    from sim.errors import UserError
     from sim.io import list_frames
 
-    run_dir = Path(args.run_dir)
-    frames = list_frames(run_dir) if run_dir.is_dir() else []
-    if not frames:
-        raise UserError(f"Run folder '{run_dir}' is missing or empty; make it with: {MAKE_RUN}")
+    run_dir = common.run_folder(args.run_dir, make=MAKE_RUN)
+    frames = list_frames(run_dir)
     size = QUICK_SIZE if args.quick else SIZE
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = common.out_folder(args.out)
     t0 = time.perf_counter()
-    stills = []
+    drawn = []
     for i in frame_indices(len(frames)):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             scene = scene_for_run(run_dir, frame=i, layers=LAYERS)
         path = render(scene, out / f"dam_break_{args.backend}_{i:05d}.png", args.backend,
                       width=size[0], height=size[1], quality=QUALITY)
-        stills.append((scene.t, read_png(path)))
+        drawn.append((scene.t, read_png(path)))
         print(f"  frame {i}: t = {scene.t:.3g} s -> {path.name}", flush=True)
     strip = out / f"dam_break_stills_{args.backend}.png"
-    _strip(stills, args.backend, strip)
-    print(f"wrote {strip} ({len(stills)} stills, {size[0]}x{size[1]} {args.backend}) in "
+    _strip(drawn, args.backend, strip)
+    print(f"wrote {strip} ({len(drawn)} stills, {size[0]}x{size[1]} {args.backend}) in "
           f"{time.perf_counter() - t0:.1f} s")
     return 0
 
 
-def _strip(stills, backend: str, path: Path) -> None:
+# %%
+# The strip
+# ---------
+# The stills side by side, each titled with its time.
+
+def _strip(drawn, backend: str, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -93,10 +90,10 @@ def _strip(stills, backend: str, path: Path) -> None:
 
     from sim.io import atomic_path
 
-    h, w = stills[0][1].shape[:2]
-    n = len(stills)
+    h, w = drawn[0][1].shape[:2]
+    n = len(drawn)
     fig, axes = plt.subplots(1, n, figsize=(4 * n, 4 * h / w + 0.5), squeeze=False)
-    for ax, (t, img) in zip(axes[0], stills):
+    for ax, (t, img) in zip(axes[0], drawn):
         ax.imshow(img)
         ax.set_title(f"t = {t:.3g} s", fontsize=10)
         ax.axis("off")
@@ -107,5 +104,16 @@ def _strip(stills, backend: str, path: Path) -> None:
     plt.close(fig)
 
 
+# %%
+# The command line
+# ----------------
+# ``RUN_DIR``, ``--backend raster|povray``, ``--quick``, ``--out``.
+
+def main(argv=None) -> int:
+    ap = common.parser(__doc__, run_dir=RUN_DIR, quick="tiny images", out=OUT)
+    ap.add_argument("--backend", choices=("raster", "povray"), default="raster")
+    return common.run(ap, argv, stills)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    common.exit_with(main())

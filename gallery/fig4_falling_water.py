@@ -25,19 +25,17 @@ Usage: ``python gallery/fig4_falling_water.py [RUN_DIR] [--frame N|last] [--quic
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 import warnings
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(globals().get("__file__", "_common.py")).resolve().parent))
+import _common as common  # noqa: E402  (this folder's; sphinx-gallery runs a script from it, without __file__)
 
-# ---------------------------------------------------------------- constants
-RUN_DIR = ROOT / "runs" / "falling_water_quick"
-MAKE_RUN = "falling-water run falling_water --out runs/falling_water_quick"
-OUT = ROOT / "gallery" / "out"
+RUN_DIR = common.FALLING_WATER_RUN
+MAKE_RUN = common.MAKE_FALLING_WATER_RUN
+OUT = common.OUT
 FRAME = "last"
 LAYERS = ("structure", "surface", "mist")
 SIZE, QUALITY = (1920, 1080), "final"
@@ -52,41 +50,25 @@ FIG4_POINTS = ("1. the jet breakup is clear",
                "4. white, cloud-like masses grow as the jet falls")
 
 
-def main(argv=None) -> int:
-    from sim.errors import UserError
-
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("run_dir", nargs="?", default=str(RUN_DIR))
-    ap.add_argument("--frame", default=FRAME)
-    ap.add_argument("--quick", action="store_true", help="tiny draft images")
-    ap.add_argument("--out", default=str(OUT), help="output folder")
-    ap.add_argument("--view", choices=("jet", "all", "pool"), default="jet",
-                    help="jet: the nappe from the crest down to where it lands (as the paper's figure); "
-                         "all: the whole structure")
-    args = ap.parse_args(argv)
-    try:
-        return run(args)
-    except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-
+# %%
+# The scene and both renders
+# --------------------------
+# One scene of the frame in the default look (a missing or empty run folder is
+# one sentence naming the command that makes it), drawn by the raster backend
+# and by POV-Ray at the same size and from the same camera.
 
 def run(args) -> int:
+    """Draw the frame by both backends and the montage of them into ``args.out``."""
     import numpy as np
 
     from mistviz.backends import render
     from mistviz.backends.common import read_png
     from mistviz.build import look_config, scene_for_run
-    from sim.errors import UserError
-    from sim.io import list_frames
 
-    run_dir = Path(args.run_dir)
-    if not run_dir.is_dir() or not list_frames(run_dir):
-        raise UserError(f"Run folder '{run_dir}' is missing or empty; make it with: {MAKE_RUN}")
+    run_dir = common.run_folder(args.run_dir, make=MAKE_RUN)
     size, quality = (QUICK_SIZE, QUICK_QUALITY) if args.quick else (SIZE, QUALITY)
-    frame = args.frame if args.frame == "last" else int(args.frame)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    frame = args.frame
+    out = common.out_folder(args.out)
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -110,6 +92,12 @@ def run(args) -> int:
     assert all(np.asarray(im).shape[:2] == (size[1], size[0]) for im in images.values())
     return 0
 
+
+# %%
+# The montage
+# -----------
+# Both images, each titled with its backend and render time, beside the four
+# points of the paper's description of its Fig. 4.
 
 def _panel(images, times, scene, quality, path: Path) -> None:
     import matplotlib
@@ -139,5 +127,18 @@ def _panel(images, times, scene, quality, path: Path) -> None:
     plt.close(fig)
 
 
+# %%
+# The command line
+# ----------------
+# ``RUN_DIR``, ``--frame N|last``, ``--quick``, ``--out``, ``--view jet|all|pool``.
+
+def main(argv=None) -> int:
+    ap = common.parser(__doc__, run_dir=RUN_DIR, frame=FRAME, quick="tiny draft images", out=OUT)
+    ap.add_argument("--view", choices=("jet", "all", "pool"), default="jet",
+                    help="jet: the nappe from the crest down to where it lands (as the paper's figure); "
+                         "all: the whole structure")
+    return common.run(ap, argv, run)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    common.exit_with(main())

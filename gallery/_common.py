@@ -1,0 +1,123 @@
+"""The command line the gallery scripts share: standard options, the run folder, the output folder.
+
+Every gallery script reads the same few things from its command line (a run
+folder, a frame, ``--quick`` for the tiny size of the test suite and the
+documentation build, ``--out``) and answers bad input the same way: one
+sentence on standard error and exit status 2, never a traceback. They take
+all of it from here, and add their own options to the parser :func:`parser`
+gives them::
+
+    ap = common.parser(__doc__, run_dir=RUN_DIR, frame="last", quick="tiny images", out=common.OUT)
+    ap.add_argument("--backend", choices=("raster", "povray"), default="raster")
+    return common.run(ap, argv, body)      # body(args) -> exit status; a UserError -> 2
+
+The leading underscore keeps this module out of the gallery (``docs/conf.py``'s
+``ignore_pattern``). Importing it puts the repository root on ``sys.path``, so
+that a script runs from a clone without an installed package. Its paths come
+from this file, not the script's ``__file__``, which sphinx-gallery does not
+set when it runs a script for the documentation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Callable
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+#: the gallery's default output folder (the documentation build collects the images written here)
+OUT = ROOT / "gallery" / "out"
+#: the default run folder of the falling-water stills and the command that makes it
+FALLING_WATER_RUN = ROOT / "runs" / "falling_water_quick"
+MAKE_FALLING_WATER_RUN = "falling-water run falling_water --out runs/falling_water_quick"
+_ABSENT = object()
+
+
+def frame_number(text: str) -> str | int:
+    """A ``--frame`` value: ``last`` or a frame number (negative counts from the end)."""
+    if text == "last":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is neither 'last' nor a frame number") from None
+
+
+def parser(doc: str | None, *, run_dir: Path | str | None = None, run_required: bool = False,
+           frame: str | int | None = None, quick: str | None = None, out: Path | str | None | object = _ABSENT,
+           out_help: str = "output folder") -> argparse.ArgumentParser:
+    """The parser of a gallery script with the standard options it asks for.
+
+    ``run_dir``: the positional run folder and its default (``run_required``: no default);
+    ``frame``: ``--frame`` and its default (an int default takes frame numbers only, a
+    ``"last"`` default ``last`` or a number); ``quick``: ``--quick`` and its help;
+    ``out``: ``--out`` and its default (``None``: no default, the script picks), with the
+    help ``out_help``. An option whose parameter is not given is left out. Values that
+    are paths come as :class:`~pathlib.Path`. The description is the first line of ``doc`` (the title).
+    """
+    ap = argparse.ArgumentParser(description=(doc or "").split("\n")[0])
+    if run_required:
+        ap.add_argument("run_dir", type=Path, help="run folder")
+    elif run_dir is not None:
+        ap.add_argument("run_dir", nargs="?", type=Path, default=Path(run_dir),
+                        help=f"run folder (default {run_dir})")
+    if frame is not None:
+        ap.add_argument("--frame", type=int if isinstance(frame, int) else frame_number, default=frame,
+                        help=f"frame number (default {frame})")
+    if quick is not None:
+        ap.add_argument("--quick", action="store_true", help=quick)
+    if out is not _ABSENT:
+        ap.add_argument("--out", type=Path, default=None if out is None else Path(out), help=out_help)
+    return ap
+
+
+def run(ap: argparse.ArgumentParser, argv: list[str] | None, body: Callable[[argparse.Namespace], int]) -> int:
+    """Parse ``argv`` with ``ap`` and return ``body(args)``; a :class:`sim.errors.UserError`
+    raised on the way is its one sentence on standard error and status 2."""
+    from sim.errors import UserError
+
+    args = ap.parse_args(argv)
+    try:
+        return body(args)
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def run_folder(path: Path | str, *, make: str | None = None, otherwise: str | None = None,
+               maker: Callable[[Path], Path] | None = None) -> Path:
+    """The run folder ``path`` when it holds frames.
+
+    Otherwise the run is made with ``maker(path)`` where the script gives one (it returns the
+    folder), or refused in one sentence (:class:`sim.errors.UserError`) that names the command
+    ``make`` that makes it, or says ``otherwise`` what to give instead.
+    """
+    from sim.errors import UserError
+    from sim.io import list_frames
+
+    path = Path(path)
+    if path.is_dir() and list_frames(path):
+        return path
+    if maker is not None:
+        return maker(path)
+    remedy = f"make it with: {make}" if make else (otherwise or "give a run folder")
+    raise UserError(f"Run folder '{path}' is missing or empty; {remedy}")
+
+
+def out_folder(path: Path | str, what: str = "output folder") -> Path:
+    """The output folder ``path``, made if missing (:func:`sim.io.output_folder`): a real folder,
+    never a link, so that a link planted there does not carry the script's writes elsewhere."""
+    from sim.io import output_folder
+
+    return output_folder(path, what)
+
+
+def exit_with(status: int) -> None:
+    """End a script run from the command line with ``status``; a zero status just returns, so
+    that sphinx-gallery, which runs the scripts inside the documentation build, goes on."""
+    if status:
+        raise SystemExit(status)
