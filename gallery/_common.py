@@ -67,7 +67,8 @@ def parser(doc: str | None, *, run_dir: Path | str | None = None, run_required: 
                         help=f"run folder (default {run_dir})")
     if frame is not None:
         ap.add_argument("--frame", type=int if isinstance(frame, int) else frame_number, default=frame,
-                        help=f"frame number (default {frame})")
+                        help="frame number (default: the last)" if frame in ("last", -1) else
+                        f"frame number (default {frame})")
     if quick is not None:
         ap.add_argument("--quick", action="store_true", help=quick)
     if out is not _ABSENT:

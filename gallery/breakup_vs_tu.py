@@ -33,7 +33,6 @@ Usage: ``python gallery/breakup_vs_tu.py [--preset quick|paper] [--tu 0,0.015,..
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -42,8 +41,10 @@ from pathlib import Path
 
 import numpy as np
 
-# ---- constants --------------------------------------------------------------
-OUT = Path(__file__).resolve().parent / "out"
+sys.path.insert(0, str(Path(globals().get("__file__", "_common.py")).resolve().parent))
+import _common as common  # noqa: E402  (this folder's; sphinx-gallery runs a script from it, without __file__)
+
+OUT = common.OUT
 PNG = "breakup_vs_tu.png"
 TABLE = "breakup_vs_tu.json"
 TU_VALUES = (0.0, 0.005, 0.015, 0.03, 0.08)
@@ -53,6 +54,12 @@ QUICK_SETS = ["preset=quick", "d=0.02", "tank_length=0.3", "tank_depth=0.35", "f
 CASTILLO_K, CASTILLO_EXP = 0.85, 0.82      # Castillo et al. (2015), rectangular jets
 HORENI_C, HORENI_EXP = 6.0, 0.32           # Horeni (1956), SI
 
+
+# %%
+# The laws
+# --------
+# The issuance at the critical section over the crest, Castillo et al.'s
+# breakup length of a rectangular jet and Horeni's of a smooth overflow nappe.
 
 def issuance(q: float, g: float = 9.81) -> tuple[float, float, float]:
     """``(B_i, V_i, F_i)`` at the critical section over the crest (module docstring)."""
@@ -73,6 +80,13 @@ def horeni_length(q: float) -> float:
     """Horeni's (1956) breakup length of an overflow nappe (m), ``6 q^0.32``."""
     return HORENI_C * q ** HORENI_EXP
 
+
+# %%
+# One run a value
+# ---------------
+# The falling-water case at one ``Tu`` (a run folder left by an earlier call is
+# reused) and the row of the table: the breakup point, the crest discharge, the
+# mass balance and the laws.
 
 def run_one(out: Path, sets: list[str], tu: float) -> dict:
     """Run (or reuse) the case at ``tu`` in ``out``; the row of the table."""
@@ -103,6 +117,12 @@ def run_one(out: Path, sets: list[str], tu: float) -> dict:
             "law_castillo": castillo_length(tu, cfg.q, cfg.g), "law_horeni": horeni_length(cfg.q),
             "fall_height": cfg.fall_height}
 
+
+# %%
+# The figure
+# ----------
+# The breakup lengths against Tu on log axes, over the two laws and the fall
+# height of the scene.
 
 def plot(rows: list[dict], png: Path, title: str) -> Path:
     import matplotlib
@@ -141,29 +161,30 @@ def plot(rows: list[dict], png: Path, title: str) -> Path:
     return png
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--preset", default="quick", choices=("quick", "paper"))
-    ap.add_argument("--tu", help="comma-separated Tu values (default: TU_VALUES)")
-    ap.add_argument("--out", default=str(OUT), help="output folder (run folders go under it)")
-    ap.add_argument("--quick", action="store_true", help="coarse scene, two values (test size)")
-    args = ap.parse_args(argv)
+# %%
+# The table and the figure
+# ------------------------
+# One run a value of Tu, under the output folder; the rows go to the JSON table
+# and the figure, and a line each is printed.
+
+def tu_values(args) -> tuple[float, ...]:
+    """The values of Tu to run: ``--tu``, else those of the size asked for."""
     from sim.errors import UserError
 
     try:
-        tus = tuple(float(v) for v in args.tu.split(",")) if args.tu else (QUICK_TU if args.quick else TU_VALUES)
+        return tuple(float(v) for v in args.tu.split(",")) if args.tu else (QUICK_TU if args.quick else TU_VALUES)
     except ValueError:
-        print(f"error: --tu must be numbers separated by commas, not '{args.tu}'.", file=sys.stderr)
-        return 2
-    out = Path(args.out)
+        raise UserError(f"--tu must be numbers separated by commas, not '{args.tu}'.") from None
+
+
+def breakup_table(args) -> int:
+    """Run (or reuse) every value of Tu and write the table and the figure."""
+    tus = tu_values(args)
+    out = common.out_folder(args.out)
     tag = "coarse" if args.quick else args.preset
     sets = QUICK_SETS if args.quick else [f"preset={args.preset}"]
     t0 = time.perf_counter()
-    try:
-        rows = [run_one(out / f"runs_{tag}" / f"tu_{tu:g}", sets, tu) for tu in tus]
-    except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    rows = [run_one(out / f"runs_{tag}" / f"tu_{tu:g}", sets, tu) for tu in tus]
     stem = "breakup_vs_tu" + ("" if tag == "quick" else f"_{tag}")
     table = out / f"{stem}.json"
     table.write_text(json.dumps(rows, indent=1) + "\n")
@@ -178,5 +199,18 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+# %%
+# The command line
+# ----------------
+# ``--preset quick|paper``, ``--tu``, ``--out``, ``--quick``.
+
+def main(argv: list[str] | None = None) -> int:
+    ap = common.parser(__doc__, quick="coarse scene, two values (test size)", out=OUT,
+                       out_help="output folder (run folders go under it)")
+    ap.add_argument("--preset", default="quick", choices=("quick", "paper"))
+    ap.add_argument("--tu", help="comma-separated Tu values (default: TU_VALUES)")
+    return common.run(ap, argv, breakup_table)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    common.exit_with(main())

@@ -30,7 +30,6 @@ shift within 1.6-2.2 %.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import sys
 import tempfile
@@ -39,7 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
-# ---- constants --------------------------------------------------------------
+sys.path.insert(0, str(Path(globals().get("__file__", "_common.py")).resolve().parent))
+import _common as common  # noqa: E402  (this folder's; sphinx-gallery runs a script from it, without __file__)
+
 A = 0.146                    # column width (m)
 RESOLUTIONS = (10, 15, 20, 30, 40)   # particles across the column width
 QUICK_RESOLUTIONS = (8, 10)
@@ -50,8 +51,14 @@ REFERENCES = ("martin_moyce_1", "martin_moyce_2", "koshizuka_oka")
 JOINT = ("martin_moyce_1", "martin_moyce_2")   # one shift fitted to both Martin-Moyce sets
 FRONTS = {"cluster": "Z_cluster", "edge": "Z"}   # front measure -> log key
 OUTPUT_DT = 0.05             # output interval in T
-OUT = Path(__file__).resolve().parent / "out"
+OUT = common.OUT
 
+
+# %%
+# The error against the experiment
+# --------------------------------
+# The mean relative distance of a computed front to Martin and Moyce's table
+# over the window of the measures.
 
 def front_error(T: np.ndarray, Z: np.ndarray, window=T_WINDOW) -> float:
     """Mean relative error of Z(T) against the table of Martin and Moyce at its points in ``window``."""
@@ -62,6 +69,13 @@ def front_error(T: np.ndarray, Z: np.ndarray, window=T_WINDOW) -> float:
     Zsim = np.interp(Texp[sel], T, Z)
     return float(np.mean(np.abs(Zsim - Zexp[sel]) / Zexp[sel]))
 
+
+# %%
+# One resolution
+# --------------
+# The dam break at ``d = a / N`` to ``T = 3`` and both front measures judged
+# against every measured set: raw error, the clock shift ``T0``, the error after
+# it and the front speed.
 
 def run_resolution(n_across: float, workdir: Path, a: float = A, output_dt: float | None = None,
                    **sets) -> dict:
@@ -103,6 +117,12 @@ def run_resolution(n_across: float, workdir: Path, a: float = A, output_dt: floa
             "comparisons": comparisons, "joint": joint}
 
 
+# %%
+# Against the finest run
+# ----------------------
+# How far each resolution's front lies from the finest one's, the convergence
+# seen without the experiment.
+
 def distance_to_finest(rows: list[dict], key: str) -> list[float]:
     """Mean relative distance of each run's front ``key`` to the finest run's over T_WINDOW."""
     finest = rows[-1]
@@ -111,21 +131,20 @@ def distance_to_finest(rows: list[dict], key: str) -> list[float]:
     return [float(np.mean(np.abs(np.interp(finest["T"][sel], r["T"], r[key]) - zf) / zf)) for r in rows]
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="two coarse resolutions only")
-    ap.add_argument("--a", type=float, default=A, help=f"column width in m (default {A})")
-    ap.add_argument("--d", type=float, nargs="+", help="particle diameters in m instead of a/N")
-    ap.add_argument("--output-dt", type=float, help=f"output interval in s (default {OUTPUT_DT} in T)")
-    ap.add_argument("--out", type=Path, default=OUT, help="folder of the table and the plot")
-    args = ap.parse_args(argv)
-    from sim.validation import REFERENCES as REFS
+# %%
+# The study
+# ---------
+# Every resolution in turn, each printed as it ends; then the table of every
+# measure, one row per resolution, front and reference (and the joint shift of
+# both Martin-Moyce sets).
 
+def study(args) -> int:
+    """Run the resolutions asked for and write the table and the figure into ``args.out``."""
     if args.d:
         res = tuple(args.a / d for d in args.d)
     else:
         res = QUICK_RESOLUTIONS if args.quick else RESOLUTIONS
-    args.out.mkdir(parents=True, exist_ok=True)
+    out = common.out_folder(args.out)
     t_start = time.perf_counter()
     rows = []
     print(f"{'a/d':>5} {'front':>7}  {'reference':<20} {'raw %':>6} {'T0':>7} {'after %':>7} "
@@ -149,7 +168,7 @@ def main(argv=None) -> int:
             print(f"distance of the {front} front to the finest (a/d = {rows[-1]['n_across']:g}): " +
                   ", ".join(f"a/d = {r['n_across']:g}: {100 * x:.1f} %" for r, x in zip(rows[:-1], e)))
     stem = "dam_break_convergence" + ("_quick" if args.quick else "") + (f"_a{args.a:g}" if args.a != A else "")
-    csv_path, png_path = args.out / f"{stem}.csv", args.out / f"{stem}.png"
+    csv_path, png_path = out / f"{stem}.csv", out / f"{stem}.png"
     tmp_csv = csv_path.with_suffix(".csv.tmp")
     with open(tmp_csv, "w", newline="") as fh:
         w = csv.writer(fh)
@@ -171,6 +190,21 @@ def main(argv=None) -> int:
                                 f"{s:.4f}", f"{e:.4f}", f"{c.speed:.4f}", f"{c.reference_speed:.4f}",
                                 f"{self_err[front][i]:.4f}"])
     tmp_csv.replace(csv_path)
+    plot(rows, png_path)
+    print(f"wrote {csv_path} and {png_path} in {time.perf_counter() - t_start:.0f} s")
+    return 0
+
+
+# %%
+# The figure
+# ----------
+# Left: the cluster front of every resolution over the three measured sets.
+# Right: the cluster front's errors before and after the shift against a/d,
+# with the wall time of each run.
+
+def plot(rows: list[dict], png_path: Path) -> None:
+    """Draw the fronts and the errors of ``rows`` into ``png_path``."""
+    from sim.validation import REFERENCES as REFS
 
     import matplotlib
     matplotlib.use("Agg")
@@ -207,9 +241,21 @@ def main(argv=None) -> int:
     fig.savefig(tmp_png, dpi=100)
     plt.close(fig)
     tmp_png.replace(png_path)
-    print(f"wrote {csv_path} and {png_path} in {time.perf_counter() - t_start:.0f} s")
-    return 0
+
+
+# %%
+# The command line
+# ----------------
+# ``--quick``, ``--a``, ``--d``, ``--output-dt``, ``--out``.
+
+def main(argv=None) -> int:
+    ap = common.parser(__doc__, quick="two coarse resolutions only", out=OUT,
+                       out_help="folder of the table and the plot")
+    ap.add_argument("--a", type=float, default=A, help=f"column width in m (default {A})")
+    ap.add_argument("--d", type=float, nargs="+", help="particle diameters in m instead of a/N")
+    ap.add_argument("--output-dt", type=float, help=f"output interval in s (default {OUTPUT_DT} in T)")
+    return common.run(ap, argv, study)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    common.exit_with(main())

@@ -17,15 +17,16 @@ a run made by ``falling-water run falling_water --out DIR``; without
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-# ---- constants --------------------------------------------------------------
-OUT = Path(__file__).resolve().parent / "out"
+sys.path.insert(0, str(Path(globals().get("__file__", "_common.py")).resolve().parent))
+import _common as common  # noqa: E402  (this folder's; sphinx-gallery runs a script from it, without __file__)
+
+OUT = common.OUT
 PNG = "falling_water_labels.png"
 T_RUN = 2.0                     # simulated seconds of the default run (quick preset)
 T_QUICK = 0.3                   # simulated seconds of the --quick run
@@ -35,6 +36,12 @@ COLOURS = {0: "#1f5fbf", 1: "#40c0ff", 2: "#ff6a00"}   # bulk, surface, isolated
 WALL_COLOUR = "#8c8c8c"
 ZOOM = (-0.12, 0.5, 0.0, 0.75)     # x0, x1, y0, y1 of the right panel (m)
 
+
+# %%
+# The run
+# -------
+# A run folder given with ``--run`` is drawn as it is; without one, the script
+# runs the scene itself (a run left by an earlier call is reused).
 
 def make_run(out: Path, sets: list[str], t_end: float) -> Path:
     """Run the falling-water case into ``out`` (an existing run there is reused)."""
@@ -50,6 +57,13 @@ def make_run(out: Path, sets: list[str], t_end: float) -> Path:
     print(f"ran {s.t:.3g} s of falling water ({s.n_particles} particles) in {time.perf_counter() - t0:.0f} s")
     return out
 
+
+# %%
+# The figure
+# ----------
+# The whole scene by label on the left; on the right the crest and the nappe,
+# with the jet's isolation events in the averaging window and the breakup
+# point where the run has them.
 
 def plot(run_dir: Path, frame: int = -1, png: Path | None = None) -> dict:
     """Draw the frame; returns the label counts, the breakup result (or None) and the png path."""
@@ -100,7 +114,7 @@ def plot(run_dir: Path, frame: int = -1, png: Path | None = None) -> dict:
     axes[0].set_title(f"falling water, t = {snap['t']:.3f} s, d = {d * 100:.1f} cm")
     axes[1].set_title("crest and nappe")
     png = png or OUT / PNG
-    png.parent.mkdir(parents=True, exist_ok=True)
+    common.out_folder(png.parent)
     from sim.io import atomic_path
     with atomic_path(png, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=110)
@@ -110,20 +124,20 @@ def plot(run_dir: Path, frame: int = -1, png: Path | None = None) -> dict:
     return {"counts": counts, "breakup": bk, "png": png}
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--run", type=Path, help="run folder to plot")
-    ap.add_argument("--frame", type=int, default=-1, help="frame number (default: the last)")
-    ap.add_argument("--quick", action="store_true", help="run and plot a coarse, short scene")
-    ap.add_argument("--out", type=Path, default=None, help="png to write (default gallery/out/...)")
-    args = ap.parse_args(argv)
+# %%
+# The labels of one frame
+# -----------------------
+# The frame drawn and its label counts printed, with the breakup point.
+
+def labels(args) -> int:
+    """Plot frame ``args.frame`` of the run folder (given, or made) into ``args.out``."""
     t0 = time.perf_counter()
     if args.run is not None:
         run_dir = args.run
     elif args.quick:
-        run_dir = make_run(OUT / "falling_water_quick_run", QUICK_SETS, T_QUICK)
+        run_dir = common.run_folder(OUT / "falling_water_quick_run", maker=lambda p: make_run(p, QUICK_SETS, T_QUICK))
     else:
-        run_dir = make_run(OUT / "falling_water_run", ["preset=quick"], T_RUN)
+        run_dir = common.run_folder(OUT / "falling_water_run", maker=lambda p: make_run(p, ["preset=quick"], T_RUN))
     r = plot(run_dir, args.frame, args.out)
     print(f"wrote {r['png']} ({r['counts']}) in {time.perf_counter() - t0:.1f} s")
     if r["breakup"] is not None:
@@ -131,5 +145,17 @@ def main(argv=None) -> int:
     return 0
 
 
+# %%
+# The command line
+# ----------------
+# ``--run DIR``, ``--frame K``, ``--quick``, ``--out PNG``.
+
+def main(argv=None) -> int:
+    ap = common.parser(__doc__, frame=-1, quick="run and plot a coarse, short scene", out=None,
+                       out_help="png to write (default gallery/out/...)")
+    ap.add_argument("--run", type=Path, help="run folder to plot")
+    return common.run(ap, argv, labels)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    common.exit_with(main())

@@ -16,12 +16,14 @@ Writes ``gallery/out/fig2_turbulence.png`` and the plotted numbers in
 
 from __future__ import annotations
 
-import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
 
-# ---- constants --------------------------------------------------------------
+sys.path.insert(0, str(Path(globals().get("__file__", "_common.py")).resolve().parent))
+import _common as common  # noqa: E402  (this folder's; sphinx-gallery runs a script from it, without __file__)
+
 U_S = 2.0                 # jet surface velocity (m/s)
 X_FWS = 0.1               # distance from the crest (m)
 Y_OVER_DELTA = np.linspace(0.0, 1.2, 241)
@@ -30,8 +32,15 @@ N_SAMPLE = 20_000         # droplets per height
 N_STEPS = 40              # steps per droplet (the last one is used)
 DT = 1e-4                 # step (s)
 QUICK_N_SAMPLE = 2_000
-OUT = Path(__file__).resolve().parent / "out"
+OUT = common.OUT
 
+
+# %%
+# The profiles and the samples
+# ----------------------------
+# The default layer's intensity profiles, mean velocity and Lagrangian time
+# scale, and the r.m.s. of the fluctuations each turbulence model samples at a
+# few heights, from ``N_SAMPLE`` droplets a height.
 
 def compute(n_sample: int = N_SAMPLE) -> dict[str, np.ndarray]:
     """Profiles and sampled r.m.s. intensities of the default layer."""
@@ -56,6 +65,12 @@ def compute(n_sample: int = N_SAMPLE) -> dict[str, np.ndarray]:
         out[f"rms_{name}"] = np.sqrt((last ** 2).mean(axis=1)) / bl.u_star
     return out
 
+
+# %%
+# The figure
+# ----------
+# The profiles as lines and the samples as markers (left); the mean air
+# velocity and ``T_L`` (right).
 
 def plot(data: dict[str, np.ndarray], path: Path) -> Path:
     import matplotlib
@@ -96,22 +111,35 @@ def plot(data: dict[str, np.ndarray], path: Path) -> Path:
     return path
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="fewer sampled droplets")
-    ap.add_argument("--out", type=Path, default=OUT, help="output folder (default gallery/out)")
-    args = ap.parse_args(argv)
+# %%
+# The numbers and the picture
+# ---------------------------
+# The plotted numbers go to ``fig2_turbulence.npz`` beside the picture.
+
+def write(args) -> int:
+    """Compute, then write the numbers and the figure into ``args.out``."""
     data = compute(QUICK_N_SAMPLE if args.quick else N_SAMPLE)
     from sim.io import atomic_path
 
-    args.out.mkdir(parents=True, exist_ok=True)
-    with atomic_path(args.out / "fig2_turbulence.npz") as tmp:
+    out = common.out_folder(args.out)
+    with atomic_path(out / "fig2_turbulence.npz") as tmp:
         with open(tmp, "wb") as fh:
             np.savez(fh, **data)
-    png = plot(data, args.out / "fig2_turbulence.png")
-    print(f"wrote {png} and {args.out / 'fig2_turbulence.npz'}")
+    png = plot(data, out / "fig2_turbulence.png")
+    print(f"wrote {png} and {out / 'fig2_turbulence.npz'}")
     return 0
 
 
+# %%
+# The command line
+# ----------------
+# ``--quick`` and ``--out``.
+
+def main(argv=None) -> int:
+    ap = common.parser(__doc__, out=OUT, out_help="output folder (default gallery/out)",
+                       quick="fewer sampled droplets")
+    return common.run(ap, argv, write)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    common.exit_with(main())

@@ -18,19 +18,27 @@ to 0.1 s.
 
 from __future__ import annotations
 
-import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
 
-# ---- constants --------------------------------------------------------------
+sys.path.insert(0, str(Path(globals().get("__file__", "_common.py")).resolve().parent))
+import _common as common  # noqa: E402  (this folder's; sphinx-gallery runs a script from it, without __file__)
+
 AGES = (0.05, 0.1, 0.2, 0.3, 0.5)      # s
 QUICK_AGES = (0.025, 0.05, 0.1)
 N_MIST = 500
 QUICK_N_MIST = 100
 DT = 1e-4                              # s
-OUT = Path(__file__).resolve().parent / "out"
+OUT = common.OUT
 
+
+# %%
+# The clouds
+# ----------
+# Both sides' mist particles from the source, kept at each age of ``AGES``,
+# with their means and standard deviations.
 
 def compute(ages, n_mist: int) -> dict[str, np.ndarray]:
     """Clouds of both sides at ``ages`` and their standard deviations."""
@@ -48,6 +56,12 @@ def compute(ages, n_mist: int) -> dict[str, np.ndarray]:
         out[f"{side}_mean"] = pos[1:].mean(axis=1)
     return out
 
+
+# %%
+# The figure
+# ----------
+# Each side's clouds at every age in the jet frame, the back side below the
+# jet, the source marked.
 
 def plot(data: dict[str, np.ndarray], path: Path) -> Path:
     import matplotlib
@@ -86,22 +100,35 @@ def plot(data: dict[str, np.ndarray], path: Path) -> Path:
     return path
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="100 mist particles to 0.1 s")
-    ap.add_argument("--out", type=Path, default=OUT, help="output folder (default gallery/out)")
-    args = ap.parse_args(argv)
+# %%
+# The numbers and the picture
+# ---------------------------
+# The plotted numbers go to ``fig3_mist_clouds.npz`` beside the picture.
+
+def write(args) -> int:
+    """Compute, then write the numbers and the figure into ``args.out``."""
     data = compute(QUICK_AGES if args.quick else AGES, QUICK_N_MIST if args.quick else N_MIST)
     from sim.io import atomic_path
 
-    args.out.mkdir(parents=True, exist_ok=True)
-    with atomic_path(args.out / "fig3_mist_clouds.npz") as tmp:
+    out = common.out_folder(args.out)
+    with atomic_path(out / "fig3_mist_clouds.npz") as tmp:
         with open(tmp, "wb") as fh:
             np.savez(fh, **data)
-    png = plot(data, args.out / "fig3_mist_clouds.png")
-    print(f"wrote {png} and {args.out / 'fig3_mist_clouds.npz'}")
+    png = plot(data, out / "fig3_mist_clouds.png")
+    print(f"wrote {png} and {out / 'fig3_mist_clouds.npz'}")
     return 0
 
 
+# %%
+# The command line
+# ----------------
+# ``--quick`` and ``--out``.
+
+def main(argv=None) -> int:
+    ap = common.parser(__doc__, out=OUT, out_help="output folder (default gallery/out)",
+                       quick="100 mist particles to 0.1 s")
+    return common.run(ap, argv, write)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    common.exit_with(main())

@@ -30,19 +30,17 @@ Usage: ``python gallery/fig4_movie.py [RUN_DIR] [--quick] [--out DIR] [--backend
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 import warnings
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(globals().get("__file__", "_common.py")).resolve().parent))
+import _common as common  # noqa: E402  (this folder's; sphinx-gallery runs a script from it, without __file__)
 
-# ---------------------------------------------------------------- constants
-RUN_DIR = ROOT / "runs" / "falling_water_quick"
-MAKE_RUN = "falling-water run falling_water --out runs/falling_water_quick"
-OUT = ROOT / "gallery" / "out"
+RUN_DIR = common.FALLING_WATER_RUN
+MAKE_RUN = common.MAKE_FALLING_WATER_RUN
+OUT = common.OUT
 SECONDS = 1.0                # the last SECONDS of simulated time
 LAYERS = ("surface", "mist")
 LOOK = "default"             # as fig4_falling_water.py
@@ -54,22 +52,11 @@ QUICK_SIZE, QUICK_QUALITY, QUICK_FRAMES = (64, 36), "draft", 3
 POVRAY_TIMEOUT = 600.0       # s a frame
 
 
-def main(argv=None) -> int:
-    from sim.errors import UserError
-
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("run_dir", nargs="?", default=str(RUN_DIR))
-    ap.add_argument("--quick", action="store_true", help="the last 3 frames, tiny draft images")
-    ap.add_argument("--out", default=str(OUT), help="output folder")
-    ap.add_argument("--backend", choices=tuple(MOVIES), action="append",
-                    help="only this backend's movie (default: both)")
-    args = ap.parse_args(argv)
-    try:
-        return run(args)
-    except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-
+# %%
+# Which frames
+# ------------
+# The frames of the run's last second, every frame for the raster movie and
+# every other one for POV-Ray's, always ending on the last frame.
 
 def movie_frames(run_dir: Path, quick: bool, every: int) -> list[int]:
     """Frame numbers of the last SECONDS of the run (every ``every``-th, ending on the
@@ -86,18 +73,21 @@ def movie_frames(run_dir: Path, quick: bool, every: int) -> list[int]:
     return list(range(n - 1, first - 1, -every))[::-1]
 
 
+# %%
+# The movies
+# ----------
+# Every backend is checked before any frame is drawn (a missing one is one
+# sentence); then each movie is made by :func:`mistviz.animate.animate` with one
+# camera for all its frames, reusing the images a stopped run left.
+
 def run(args) -> int:
+    """Make the movie of each backend asked for into ``args.out``."""
     from mistviz.animate import animate, frame_times
     from mistviz.backends import require
     from mistviz.build import look
-    from sim.errors import UserError
-    from sim.io import list_frames
 
-    run_dir = Path(args.run_dir)
-    if not run_dir.is_dir() or not list_frames(run_dir):
-        raise UserError(f"Run folder '{run_dir}' is missing or empty; make it with: {MAKE_RUN}")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    run_dir = common.run_folder(args.run_dir, make=MAKE_RUN)
+    out = common.out_folder(args.out)
     backends = args.backend or list(MOVIES)
     for b in backends:
         require(b)                       # before any frame is drawn
@@ -124,5 +114,17 @@ def run(args) -> int:
     return 0
 
 
+# %%
+# The command line
+# ----------------
+# ``RUN_DIR``, ``--quick``, ``--out``, ``--backend raster|povray`` (repeatable).
+
+def main(argv=None) -> int:
+    ap = common.parser(__doc__, run_dir=RUN_DIR, quick="the last 3 frames, tiny draft images", out=OUT)
+    ap.add_argument("--backend", choices=tuple(MOVIES), action="append",
+                    help="only this backend's movie (default: both)")
+    return common.run(ap, argv, run)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    common.exit_with(main())

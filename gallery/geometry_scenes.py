@@ -16,24 +16,27 @@ run), and for each RUN its last frame as ``OUT/RUN_raster.png`` and
 
 from __future__ import annotations
 
-import argparse
+import sys
 import warnings
 from pathlib import Path
 
-from sim.cases.scene import preview
+sys.path.insert(0, str(Path(globals().get("__file__", "_common.py")).resolve().parent))
+import _common as common  # noqa: E402  (this folder's; sphinx-gallery runs a script from it, without __file__)
 
-SCENES = Path(__file__).resolve().parents[1] / "sim" / "scenes"
+from sim.cases.scene import preview  # noqa: E402
+
+SCENES = common.ROOT / "sim" / "scenes"
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("runs", nargs="*", help="run folders of the scene case to draw")
-    ap.add_argument("--out", default="gallery/out/scenes")
-    ap.add_argument("--width", type=int, default=1280)
-    ap.add_argument("--height", type=int, default=720)
-    args = ap.parse_args()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+# %%
+# The previews
+# ------------
+# Every geometry file of ``sim/scenes/`` drawn as its set-up, without a run;
+# then, for each run folder given, its last frame from both backends.
+
+def scenes(args) -> int:
+    """Write the previews, and the stills of the runs of ``args.runs``, into ``args.out``."""
+    out = common.out_folder(args.out)
     for f in sorted(SCENES.glob("*.toml")):
         r = preview(f, out / f"preview_{f.stem}.png")
         print(f"{r['out']}: {r['particles']} particles ({r['fluid']} water), expected dt {r['dt']:.3g} s")
@@ -47,7 +50,21 @@ def main() -> None:
                 png = out / f"{name}_{backend}.png"
                 mistviz.render(run, backend=backend, out=png, width=args.width, height=args.height, view="all")
                 print(png)
+    return 0
+
+
+# %%
+# The command line
+# ----------------
+# ``RUN ...``, ``--out``, ``--width``, ``--height``.
+
+def main(argv=None) -> int:
+    ap = common.parser(__doc__, out="gallery/out/scenes", out_help="output folder")
+    ap.add_argument("runs", nargs="*", help="run folders of the scene case to draw")
+    ap.add_argument("--width", type=int, default=1280)
+    ap.add_argument("--height", type=int, default=720)
+    return common.run(ap, argv, scenes)
 
 
 if __name__ == "__main__":
-    main()
+    common.exit_with(main())

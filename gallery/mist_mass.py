@@ -30,17 +30,15 @@ Usage: ``python gallery/mist_mass.py RUN_DIR [--frame N|last] [--quick] [--size 
 
 from __future__ import annotations
 
-import argparse
 import sys
 import warnings
 from dataclasses import replace
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(globals().get("__file__", "_common.py")).resolve().parent))
+import _common as common  # noqa: E402  (this folder's; sphinx-gallery runs a script from it, without __file__)
 
-# ---------------------------------------------------------------- constants
-OUT = ROOT / "gallery" / "out"
+OUT = common.OUT
 FRAME = "last"
 SIZE, QUICK_SIZE = (480, 270), (192, 108)
 MIST_LEVEL = 8        # grey levels: a pixel the mist changes, against the background-only render
@@ -48,7 +46,15 @@ MIN_PIECE = 0.01      # a connected piece smaller than this share of the region 
 TARGETS = {"pieces": 3, "largest": 0.9}
 #: the two mists compared: (name, scene options)
 MISTS = (("paper", {"mist_rows": 4, "mist_delay": 0.0}), ("default", {}))
+NO_RUN = "give a run folder of frame_NNNNN.npz files."
 
+
+# %%
+# The measures
+# ------------
+# The mist region is the pixels the mist changes by more than ``MIST_LEVEL``
+# grey levels; its pieces, its largest piece's share and its growth downwards
+# say whether it reads as one mass.
 
 def mass_metrics(with_mist, without, level: float = MIST_LEVEL) -> dict:
     """``pieces``, ``largest``, ``growth`` and ``fraction`` (the region's share of
@@ -78,6 +84,12 @@ def reads_as_mass(m: dict) -> bool:
     return m["pieces"] <= TARGETS["pieces"] and m["largest"] >= TARGETS["largest"]
 
 
+# %%
+# The images
+# ----------
+# The mist layer alone and the background alone, raster draft, both on the
+# camera of the frame's full still.
+
 def mist_images(run_dir, frame, size, out: Path, options: dict, name: str):
     """(mist-only, background-only) raster images of one frame, on the camera of its full still."""
     from mistviz.backends import render
@@ -94,40 +106,43 @@ def mist_images(run_dir, frame, size, out: Path, options: dict, name: str):
     return read_png(a), read_png(b)
 
 
-def main(argv=None) -> int:
-    from sim.errors import UserError
-    from sim.io import list_frames, write_text_atomic
+# %%
+# Both mists
+# ----------
+# The paper's mist and the default, measured and judged; the lines are printed
+# and written to ``mist_mass.txt``.
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("run_dir")
-    ap.add_argument("--frame", default=FRAME)
-    ap.add_argument("--quick", action="store_true", help="tiny images")
-    ap.add_argument("--size", type=int, nargs=2, metavar=("W", "H"), help="image size (default 480 270)")
-    ap.add_argument("--out", default=str(OUT), help="output folder")
-    args = ap.parse_args(argv)
-    try:
-        run_dir = Path(args.run_dir)
-        if not run_dir.is_dir() or not list_frames(run_dir):
-            raise UserError(f"Run folder '{run_dir}' is missing or empty; give a run folder of frame_NNNNN.npz files.")
-        frame = args.frame if args.frame == "last" else int(args.frame)
-        size = tuple(args.size) if args.size else (QUICK_SIZE if args.quick else SIZE)
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        lines = [f"mist as a mass ({run_dir.name}, frame {frame}, {size[0]}x{size[1]} raster draft); targets: "
-                 f"pieces <= {TARGETS['pieces']}, largest >= {TARGETS['largest']}"]
-        for name, opts in MISTS:
-            m = mass_metrics(*mist_images(run_dir, frame, size, out, opts, name))
-            lines.append(f"{name:8s} pieces {m['pieces']:3d}   largest {m['largest']:.2f}   growth "
-                         f"{m['growth']:.2f}   region {100 * m['fraction']:.1f} % of the image   "
-                         f"{'mass' if reads_as_mass(m) else 'puffs'}")
-    except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+def measure(args) -> int:
+    """Render and measure both mists of :data:`MISTS` on one frame of ``args.run_dir``."""
+    from sim.io import write_text_atomic
+
+    run_dir = common.run_folder(args.run_dir, otherwise=NO_RUN)
+    frame = args.frame
+    size = tuple(args.size) if args.size else (QUICK_SIZE if args.quick else SIZE)
+    out = common.out_folder(args.out)
+    lines = [f"mist as a mass ({run_dir.name}, frame {frame}, {size[0]}x{size[1]} raster draft); targets: "
+             f"pieces <= {TARGETS['pieces']}, largest >= {TARGETS['largest']}"]
+    for name, opts in MISTS:
+        m = mass_metrics(*mist_images(run_dir, frame, size, out, opts, name))
+        lines.append(f"{name:8s} pieces {m['pieces']:3d}   largest {m['largest']:.2f}   growth "
+                     f"{m['growth']:.2f}   region {100 * m['fraction']:.1f} % of the image   "
+                     f"{'mass' if reads_as_mass(m) else 'puffs'}")
     text = "\n".join(lines) + "\n"
     print(text, end="")
     write_text_atomic(out / "mist_mass.txt", text)
     return 0
 
 
+# %%
+# The command line
+# ----------------
+# ``RUN_DIR`` (required), ``--frame N|last``, ``--quick``, ``--size W H``, ``--out``.
+
+def main(argv=None) -> int:
+    ap = common.parser(__doc__, run_required=True, frame=FRAME, quick="tiny images", out=OUT)
+    ap.add_argument("--size", type=int, nargs=2, metavar=("W", "H"), help="image size (default 480 270)")
+    return common.run(ap, argv, measure)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    common.exit_with(main())

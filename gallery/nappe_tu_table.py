@@ -47,7 +47,6 @@ DIR] [--preset quick|paper] [--tu 0.005,0.015,0.03,0.08] [--seeds 0,1] [--run]``
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys
@@ -55,7 +54,10 @@ from pathlib import Path
 
 import numpy as np
 
-OUT = Path(__file__).resolve().parent / "out" / "nappe_runs"
+sys.path.insert(0, str(Path(globals().get("__file__", "_common.py")).resolve().parent))
+import _common as common  # noqa: E402  (this folder's; sphinx-gallery runs a script from it, without __file__)
+
+OUT = common.OUT / "nappe_runs"
 TU_VALUES = (0.005, 0.015, 0.03, 0.08)
 SEEDS = (0, 1)
 PRESETS = ("quick", "paper")
@@ -64,12 +66,19 @@ H_REF = 0.4
 H_FALL = 0.3
 
 
+# %%
+# The runs
+# --------
+# One run folder a value of Tu and a seed, named by both (and by the preset
+# other than ``quick``); a missing one is run only when ``--run`` asks for it.
+
 def sets_of(preset: str) -> list[str]:
     """The ``--set`` values of a run of ``preset`` (``t_end`` 2 s, window from 1.4 s)."""
     return [f"preset={preset}", "t_end=2.0", "breakup_t0=1.4"]
 
 
 def run_folder(runs: Path, tu: float, seed: int, preset: str = "quick") -> Path:
+    """The run folder of ``tu`` and ``seed`` under ``runs``."""
     return runs / f"{'' if preset == 'quick' else preset + '_'}tu_{tu:g}_s{seed}"
 
 
@@ -88,6 +97,13 @@ def run_one(folder: Path, tu: float, seed: int, preset: str = "quick") -> None:
         shutil.rmtree(folder)
     run("falling_water", cfg, out=folder, progress=False, vtu=False)
 
+
+# %%
+# One row a run
+# -------------
+# The nappe model on the run's frames (:func:`sim.nappe.nappe_from_run`), the
+# particles' own breakup point, the tank's head and the resolved nappe against
+# free fall.
 
 def free_fall_offset(st: dict, iss: dict, h: float, g: float = 9.81) -> float:
     """The time-mean centreline's x after a fall ``h`` below its start, less the projectile's from the
@@ -127,6 +143,12 @@ def row_of(folder: Path) -> dict:
             "Tu_i": i["Tu_i"]}
 
 
+# %%
+# The table
+# ---------
+# Per Tu the seeds' mean and spread of every column, with the law from the
+# seeds' mean issuance.
+
 def table(rows: dict, seeds_of: dict) -> str:
     """The markdown table of ``rows`` ({Tu: [row per seed]})."""
     from sim import nappe
@@ -160,44 +182,45 @@ def table(rows: dict, seeds_of: dict) -> str:
     return "\n".join(out)
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--runs", default=str(OUT), help="folder of the run folders")
-    ap.add_argument("--tu", help="comma-separated Tu values (default 0.005,0.015,0.03,0.08)")
-    ap.add_argument("--seeds", help="comma-separated seeds (default 0,1)")
-    ap.add_argument("--preset", default="quick", choices=PRESETS,
-                    help="the case's preset: quick (d = 1 cm) or paper (d = 0.5 cm, 15-25 minutes a run)")
-    ap.add_argument("--run", action="store_true", help="run the missing runs (8-15 minutes each)")
-    args = ap.parse_args(argv)
+# %%
+# The rows and the comparison
+# ---------------------------
+# Every finished run gives a row; the table is printed with, for the lowest and
+# the highest Tu, the difference of their breakup points against the seeds'
+# spread.
+
+def tu_and_seeds(args) -> tuple[tuple[float, ...], tuple[int, ...]]:
+    """The values of Tu and the seeds asked for (one sentence on bad ones)."""
     from sim.errors import UserError
 
     try:
         tus = tuple(float(v) for v in args.tu.split(",")) if args.tu else TU_VALUES
         seeds = tuple(int(v) for v in args.seeds.split(",")) if args.seeds else SEEDS
     except ValueError:
-        print("error: --tu takes numbers and --seeds whole numbers, separated by commas.", file=sys.stderr)
-        return 2
+        raise UserError("--tu takes numbers and --seeds whole numbers, separated by commas.") from None
     if any(not 0 < t <= 0.5 for t in tus) or any(s < 0 for s in seeds):
-        print("error: --tu values must lie in (0, 0.5] and seeds be 0 or more.", file=sys.stderr)
-        return 2
+        raise UserError("--tu values must lie in (0, 0.5] and seeds be 0 or more.")
+    return tus, seeds
+
+
+def tu_table(args) -> int:
+    """Print the table of the runs under ``args.runs`` (running the missing ones with ``--run``)."""
+    from sim.errors import UserError
+
+    tus, seeds = tu_and_seeds(args)
     runs = Path(args.runs)
     rows, seeds_of = {}, {}
-    try:
-        for tu in tus:
-            for seed in seeds:
-                f = run_folder(runs, tu, seed, args.preset)
-                if not (f / "breakup.json").is_file():
-                    if not args.run:
-                        continue
-                    run_one(f, tu, seed, args.preset)
-                rows.setdefault(tu, []).append(row_of(f))
-                seeds_of.setdefault(tu, []).append(seed)
-    except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    for tu in tus:
+        for seed in seeds:
+            f = run_folder(runs, tu, seed, args.preset)
+            if not (f / "breakup.json").is_file():
+                if not args.run:
+                    continue
+                run_one(f, tu, seed, args.preset)
+            rows.setdefault(tu, []).append(row_of(f))
+            seeds_of.setdefault(tu, []).append(seed)
     if not rows:
-        print(f"error: no finished run under '{runs}'; give --run to run them.", file=sys.stderr)
-        return 2
+        raise UserError(f"no finished run under '{runs}'; give --run to run them.")
     print(table(rows, seeds_of))
     print("(a): beyond the resolved nappe, on its free-fall continuation. Spread: largest minus smallest over "
           "the seeds.")
@@ -216,5 +239,21 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+# %%
+# The command line
+# ----------------
+# ``--runs DIR``, ``--tu``, ``--seeds``, ``--preset quick|paper``, ``--run``.
+
+def main(argv: list[str] | None = None) -> int:
+    ap = common.parser(__doc__)
+    ap.add_argument("--runs", default=str(OUT), help="folder of the run folders")
+    ap.add_argument("--tu", help="comma-separated Tu values (default 0.005,0.015,0.03,0.08)")
+    ap.add_argument("--seeds", help="comma-separated seeds (default 0,1)")
+    ap.add_argument("--preset", default="quick", choices=PRESETS,
+                    help="the case's preset: quick (d = 1 cm) or paper (d = 0.5 cm, 15-25 minutes a run)")
+    ap.add_argument("--run", action="store_true", help="run the missing runs (8-15 minutes each)")
+    return common.run(ap, argv, tu_table)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    common.exit_with(main())

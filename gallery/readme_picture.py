@@ -18,57 +18,49 @@ Usage: ``python gallery/readme_picture.py [RUN_DIR] [--quick]``
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(globals().get("__file__", "_common.py")).resolve().parent))
+import _common as common  # noqa: E402  (this folder's; sphinx-gallery runs a script from it, without __file__)
 
-# ---------------------------------------------------------------- constants
+ROOT = common.ROOT
 RUN_DIR = ROOT / "runs" / "demo"
+NO_RUN = "make it with 'falling-water demo --out gallery/out' (or 'make demo'), or name a run folder."
 PICTURE = ROOT / "docs" / "falling_water.jpg"
 RECORD = PICTURE.with_suffix(".json")
-QUICK_OUT = ROOT / "gallery" / "out" / "readme_picture_quick.jpg"
+QUICK_OUT = common.OUT / "readme_picture_quick.jpg"
 SIZE, QUALITY, BACKEND = (960, 540), "final", "povray"
 QUICK_SIZE, QUICK_QUALITY = (160, 90), "draft"
 VIEW, LOOK = "jet", "default"
 JPEG_QUALITY = 88
 
 
-def main(argv=None) -> int:
-    from sim.errors import UserError
-
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("run_dir", nargs="?", default=str(RUN_DIR))
-    ap.add_argument("--quick", action="store_true", help="a tiny draft into gallery/out/, docs/ untouched")
-    args = ap.parse_args(argv)
-    try:
-        return make(Path(args.run_dir), quick=args.quick)
-    except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-
+# %%
+# The picture and its record
+# --------------------------
+# The last frame in the default look, ray-traced by POV-Ray and saved as a
+# JPEG; the record beside it says what the picture shows, so that the suite can
+# tell when the code has moved on from it.
 
 def make(run_dir: Path, *, quick: bool = False) -> int:
+    """Ray-trace the last frame of ``run_dir`` into :data:`PICTURE` and its record (``quick``: a
+    draft into :data:`QUICK_OUT`, no record)."""
     import tempfile
 
     from PIL import Image
 
     from mistviz.backends import render
     from mistviz.build import look, look_config, scene_for_run
-    from sim.errors import UserError
-    from sim.io import list_frames, write_text_atomic
+    from sim.io import write_text_atomic
 
-    if not list_frames(run_dir):
-        raise UserError(f"'{run_dir}' holds no run; make it with 'falling-water demo --out gallery/out' "
-                        f"(or 'make demo'), or name a run folder.")
+    run_dir = common.run_folder(run_dir, otherwise=NO_RUN)
     (w, h), quality = (QUICK_SIZE, QUICK_QUALITY) if quick else (SIZE, QUALITY)
     out = QUICK_OUT if quick else PICTURE
     scene = scene_for_run(run_dir, frame="last", view=VIEW, aspect=w / h, **look(LOOK),
                           layers=look_config(LOOK).layers)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    common.out_folder(out.parent)
     with tempfile.TemporaryDirectory(prefix="readme-picture-") as tmp:
         png = Path(tmp) / "picture.png"
         render(scene, png, BACKEND, width=w, height=h, quality=quality, progress=False)
@@ -83,5 +75,15 @@ def make(run_dir: Path, *, quick: bool = False) -> int:
     return 0
 
 
+# %%
+# The command line
+# ----------------
+# ``RUN_DIR`` and ``--quick``.
+
+def main(argv=None) -> int:
+    ap = common.parser(__doc__, run_dir=RUN_DIR, quick="a tiny draft into gallery/out/, docs/ untouched")
+    return common.run(ap, argv, lambda args: make(args.run_dir, quick=args.quick))
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    common.exit_with(main())
