@@ -79,7 +79,7 @@ sphinx_gallery_conf = {
     "examples_dirs": str(ROOT / "gallery"),
     "gallery_dirs": "auto_examples",
     "filename_pattern": r"\.py$",
-    "ignore_pattern": r"(__init__\.py|[/\\]_[^/\\]*\.py)$",   # helpers start with _
+    "ignore_pattern": r"(__init__\.py|(^|[/\\])_[^/\\]*\.py)$",   # helpers start with _ (matched on the bare name)
     "reset_argv": _quick_argv,
     "image_scrapers": (_new_pngs, "matplotlib"),
     "download_all_examples": False,
