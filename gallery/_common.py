@@ -81,7 +81,12 @@ def run(ap: argparse.ArgumentParser, argv: list[str] | None, body: Callable[[arg
     raised on the way is its one sentence on standard error and status 2."""
     from sim.errors import UserError
 
-    args = ap.parse_args(argv)
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as exc:           # argparse's usage error (or --help)
+        if exc.code and in_docs_build():
+            raise RuntimeError(f"the command line {argv or sys.argv[1:]} was refused (status {exc.code})") from None
+        raise
     try:
         return body(args)
     except UserError as exc:
@@ -117,8 +122,21 @@ def out_folder(path: Path | str, what: str = "output folder") -> Path:
     return output_folder(path, what)
 
 
+def in_docs_build() -> bool:
+    """True while sphinx-gallery runs a script inside the documentation build: its ``__main__``
+    is a module of sphinx-gallery's own, without a file."""
+    main = sys.modules.get("__main__")
+    return "sphinx_gallery" in sys.modules and main is not None and not hasattr(main, "__file__")
+
+
 def exit_with(status: int) -> None:
-    """End a script run from the command line with ``status``; a zero status just returns, so
-    that sphinx-gallery, which runs the scripts inside the documentation build, goes on."""
+    """End a script run from the command line with ``status``.
+
+    A zero status just returns. Inside the documentation build a :class:`SystemExit` would end
+    the whole build, so there a failed script raises :class:`RuntimeError` instead, which
+    sphinx-gallery reports as that example's error before it goes on to the next one.
+    """
+    if status and in_docs_build():
+        raise RuntimeError(f"the script ended with status {status} (its message is above)")
     if status:
         raise SystemExit(status)
