@@ -11,11 +11,17 @@ gives them::
     ap.add_argument("--backend", choices=("raster", "povray"), default="raster")
     return common.run(ap, argv, body)      # body(args) -> exit status; a UserError -> 2
 
+The run folder is found (:func:`run_folder`), or refused in a sentence that
+names the command making it, or made by the script where it knows how; the
+output folder is made by :func:`sim.io.output_folder` (a real folder, never
+a link).
+
 The leading underscore keeps this module out of the gallery (``docs/conf.py``'s
-``ignore_pattern``). Importing it puts the repository root on ``sys.path``, so
-that a script runs from a clone without an installed package. Its paths come
-from this file, not the script's ``__file__``, which sphinx-gallery does not
-set when it runs a script for the documentation.
+``ignore_pattern``). A script finds it by putting its own folder on
+``sys.path``; importing it puts the repository root there too, so that a
+script runs from a clone without an installed package. Its paths come from
+this file, not the script's ``__file__``, which sphinx-gallery does not set
+when it runs a script for the documentation.
 """
 
 from __future__ import annotations
