@@ -18,19 +18,18 @@ Usage: ``python gallery/triptych_1080p.py [RUN_DIR] [--frame N|last] [--quick] [
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 import warnings
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(globals().get("__file__", "_common.py")).resolve().parent))
+import _common as common  # noqa: E402  (this folder's; sphinx-gallery runs a script from it, without __file__)
 
 # ---------------------------------------------------------------- constants
-RUN_DIR = ROOT / "runs" / "demo"
+RUN_DIR = common.ROOT / "runs" / "demo"
 MAKE_RUN = "falling-water demo --out gallery/out"
-OUT = ROOT / "gallery" / "out"
+OUT = common.OUT
 SIZE, QUICK_SIZE = (1920, 1080), (160, 90)
 #: the layers drawn: the default look's (structure, surface, white water, mist)
 LAYERS = None
@@ -43,21 +42,12 @@ MITSUBA_SPP = PANELS[2][2]
 GAP = 8
 
 
-def main(argv=None) -> int:
-    from sim.errors import UserError
-
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("run_dir", nargs="?", default=str(RUN_DIR))
-    ap.add_argument("--frame", default="last")
-    ap.add_argument("--quick", action="store_true", help="160x90 panels")
-    ap.add_argument("--out", default=str(OUT), help="output folder")
-    args = ap.parse_args(argv)
-    try:
-        return make(args)
-    except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-
+# %%
+# The scene and the three renders
+# -------------------------------
+# One scene of the frame (the default look), drawn by each backend that is
+# installed at the same size and camera; the panels are labelled and put side
+# by side.
 
 def make(args) -> int:
     import numpy as np
@@ -65,16 +55,12 @@ def make(args) -> int:
     from mistviz.backends import get_backend, render
     from mistviz.backends.common import read_png, save_png
     from mistviz.build import look, scene_for_run
-    from sim.errors import UserError
-    from sim.io import list_frames, write_text_atomic
+    from sim.io import write_text_atomic
 
-    run_dir = Path(args.run_dir)
-    if not run_dir.is_dir() or not list_frames(run_dir):
-        raise UserError(f"Run folder '{run_dir}' is missing or empty; make it with: {MAKE_RUN}")
-    frame = args.frame if args.frame == "last" else int(args.frame)
+    run_dir = common.run_folder(args.run_dir, make=MAKE_RUN)
+    frame = args.frame
     w, h = QUICK_SIZE if args.quick else SIZE
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = common.out_folder(args.out)
     t = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -120,5 +106,15 @@ def _label(img, title: str):
     return np.asarray(im)
 
 
+# %%
+# The command line
+# ----------------
+# ``RUN_DIR``, ``--frame``, ``--quick``, ``--out``.
+
+def main(argv=None) -> int:
+    ap = common.parser(__doc__, run_dir=RUN_DIR, frame="last", quick="160x90 panels", out=OUT)
+    return common.run(ap, argv, make)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    common.exit_with(main())
