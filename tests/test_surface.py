@@ -215,3 +215,50 @@ def test_a_piece_against_a_body_is_the_body_not_drops():
     drops = S.drop_pieces(pos, d)
     assert not drops[len(pool)] and drops[len(pool) + 1]
     assert np.array_equal(S.fragment_mask(pos, d), drops)
+
+
+def _pool(stir: float, seed: int = 0):
+    """A pool 60 x 12 particles at rest, its left half stirred by random velocities of
+    ``stir`` m/s a component (smooth over 5 d: resolved eddies, not particle noise)."""
+    rng = np.random.default_rng(seed)
+    i, j = np.meshgrid(np.arange(60), np.arange(12), indexing="ij")
+    pos = np.column_stack([i.ravel() * D, j.ravel() * D])
+    k = 2 * np.pi / (10 * D)
+    ph = rng.uniform(0, 2 * np.pi, 4)
+    u = np.sin(k * pos[:, 0] + ph[0]) * np.cos(k * pos[:, 1] + ph[1]) + np.cos(0.7 * k * pos[:, 0] + ph[2])
+    v = np.cos(k * pos[:, 0] + ph[3]) * np.sin(k * pos[:, 1] + ph[1]) + np.sin(0.6 * k * pos[:, 1] + ph[0])
+    vel = stir * np.column_stack([u, v]) * (pos[:, :1] < 0.3)
+    return pos, vel
+
+
+def test_churned_water_is_lifted_by_its_eddies_and_calm_water_is_not():
+    """Brocchini and Peregrine's q^2 / 2g on a stirred pool, at most the eddies' size; zero
+    where the water moves together (a uniform current)."""
+    prm = S.SurfaceParams()
+    pos, vel = _pool(0.3)
+    amp = S.churn_amplitude(pos, vel, D, prm)
+    stirred, calm = (pos[:, 0] > 0.06) & (pos[:, 0] < 0.24), pos[:, 0] > 0.42
+    mean = S._local_mean(pos, vel, prm.churn_radius * D)
+    q2 = ((vel - mean) ** 2).sum(axis=1)
+    expect = S._local_mean(pos, q2[:, None], prm.churn_radius * D)[:, 0] / (2 * 9.81)
+    assert np.allclose(amp[stirred], np.minimum(expect[stirred], prm.churn_radius * D))
+    assert 1e-3 < np.median(amp[stirred]) <= prm.churn_radius * D
+    assert amp[calm].max() < 1e-12
+    current = S.churn_amplitude(pos, np.tile([1.5, -0.2], (len(pos), 1)), D, prm)
+    assert current.max() < 1e-12                      # fast but together: not churned
+    assert S.churn_amplitude(pos, vel, D, S.SurfaceParams(churn=0.0)).max() == 0.0
+    assert (S.churn_amplitude(pos, 30 * vel, D, prm) <= prm.churn_radius * D + 1e-15).all()
+
+
+def test_a_churned_pool_differs_across_the_span_and_a_calm_one_does_not():
+    """A 2D pool's waves are the same in every section of the span: without the churn they came
+    out as parallel glass ridges. The stirred half's layers now move vertically by up to
+    centimetres, the calm half's not at all."""
+    pos, vel = _pool(0.3)
+    P = S.sheet_layers(pos, vel, D, DEPTH, S.SurfaceParams(), seed=1).reshape(-1, len(pos), 3)
+    dy = P[:, :, 1] - pos[None, :, 1]
+    stirred, calm = (pos[:, 0] > 0.06) & (pos[:, 0] < 0.24), pos[:, 0] > 0.42
+    assert np.abs(dy[:, stirred]).max() > 5e-3
+    assert np.abs(dy[:, calm]).max() < 1e-9
+    flat = S.sheet_layers(pos, vel, D, DEPTH, S.SurfaceParams(churn=0.0), seed=1).reshape(-1, len(pos), 3)
+    assert np.abs(flat[:, :, 1] - pos[None, :, 1]).max() < 2e-3   # the sheet's own spread of slow water only

@@ -48,6 +48,23 @@ drive the surface disturbance, are of the flow depth (Nezu and Nakagawa 1993,
 "Turbulence in open-channel flows"); ``l_s`` (``flow_corr``) is the same in
 the plane.
 
+*Churned water.* Where the water churns (the plunge point, the pool's
+surface beside it, the water over a sill) its velocity varies from particle
+to particle: the 2D run resolves the large eddies there, and the layers are
+moved vertically as well, by ``churn * q^2 / (2 g)`` times the same field
+``eta``, with ``q^2`` the resolved turbulent kinetic energy (twice over: the
+mean over the particles within ``L = churn_radius`` d of each one's squared
+speed relative to the mean velocity there), and at most ``L``. A surface
+stirred by turbulence of velocity scale ``q`` is lifted and dropped by about
+the height a blob of that speed can rise, ``q^2 / 2g``, and by no more than
+the eddies' own size (Brocchini and Peregrine 2001, "The dynamics of strong
+turbulence at free surfaces. Part 1. Description", J. Fluid Mech. 449,
+225-254: strong turbulence, the surface's deformation in the gravity-ruled
+part of their diagram). Without it a pool's waves, uniform across the span
+in a 2D run, came out as parallel glass ridges. Water that moves together
+(the tank, the crest, the falling sheet, the calm end of a pool) has a ``q``
+of millimetres per second and is left as it was.
+
 *Fragments* (pieces under ``max_fragment`` particles that lie clear of
 every large body: the drops and ligaments broken off the 2D sheet,
 :func:`drop_pieces`) are ligaments across the span in a 2D run;
@@ -130,6 +147,8 @@ class SurfaceParams:
     join : a small piece with a particle within this distance (d) of a large piece's is
         part of that body, not a drop (module docstring, "Fragments").
     ligament : the largest ligament a fragment is drawn as (its diameter, d).
+    churn : the churned water's surface disturbance over ``q^2 / 2g`` (1; 0: none).
+    churn_radius : the size of its eddies and the reach of its mean (d).
     smoothing_length, cube_size : splashsurf's, in particle radii.
     iso : the colour-field level of the surface.
     mesh_smoothing_iters, normal_smoothing_iters : splashsurf's smoothing iterations.
@@ -143,6 +162,8 @@ class SurfaceParams:
     max_fragment: int = 40
     join: float = 2.0
     ligament: float = 3.0
+    churn: float = 1.0
+    churn_radius: float = 4.0
     smoothing_length: float = 2.0
     cube_size: float = 0.75
     iso: float = 0.6
@@ -225,7 +246,58 @@ def sheet_layers(pos: np.ndarray, vel: np.ndarray, d: float, depth: float, param
     P[:, :, 2] = z[:, None]
     eta = disturbance_layers(pos, z, d, params, seed)
     P[:, :, :2] += (amp[None, :] * eta)[:, :, None] * nrm[None, :, :]
+    if params.churn > 0:
+        # the churned water's own surface disturbance, vertical (module docstring, "Churned water")
+        P[:, :, 1] += churn_amplitude(pos, vel, d, params)[None, :] * eta
     return P.reshape(-1, 3)
+
+
+def churn_amplitude(pos: np.ndarray, vel: np.ndarray, d: float, params: SurfaceParams) -> np.ndarray:
+    """(N,) the vertical disturbance of churned water (module docstring, "Churned water"):
+    ``churn * q^2 / (2 g)``, at most the eddies' size ``L = churn_radius d``, with ``q^2`` the
+    local mean (over about ``L`` each way) of the squared speed relative to the local mean
+    velocity (the resolved turbulent kinetic energy, twice over). The local means are box means
+    on a grid of spacing ``L / 2``, read at each particle by bilinear interpolation, so that the
+    amplitude varies smoothly from particle to particle."""
+    n = len(pos)
+    if n == 0:
+        return np.zeros(0)
+    L = params.churn_radius * d
+    dev2 = ((vel - _local_mean(pos, vel, L)) ** 2).sum(axis=1)
+    q2 = _local_mean(pos, dev2[:, None], L)[:, 0]
+    return np.minimum(params.churn * np.maximum(q2, 0.0) / (2.0 * G), L)
+
+
+def _local_mean(pos: np.ndarray, values: np.ndarray, L: float) -> np.ndarray:
+    """(N, k) the means of (N, k) ``values`` over the particles within about ``L`` of each one:
+    sums on a grid of spacing ``L / 2``, a box of 5 x 5 cells, read bilinearly."""
+    h = 0.5 * L
+    lo = pos.min(axis=0) - 3 * h
+    ij = np.floor((pos - lo) / h).astype(np.int64)
+    shape = tuple(ij.max(axis=0) + 4)
+    flat = ij[:, 0] * shape[1] + ij[:, 1]
+    size = shape[0] * shape[1]
+    u = (pos - lo) / h - 0.5                    # cell-centred coordinates
+    i0 = np.clip(np.floor(u).astype(np.int64), 0, np.array(shape) - 2)
+    f = np.clip(u - i0, 0.0, 1.0)
+
+    def read(grid):
+        b = _box5(grid)
+        return ((1 - f[:, 0]) * (1 - f[:, 1]) * b[i0[:, 0], i0[:, 1]] + f[:, 0] * (1 - f[:, 1]) * b[i0[:, 0] + 1, i0[:, 1]]
+                + (1 - f[:, 0]) * f[:, 1] * b[i0[:, 0], i0[:, 1] + 1] + f[:, 0] * f[:, 1] * b[i0[:, 0] + 1, i0[:, 1] + 1])
+
+    c = read(np.bincount(flat, minlength=size).reshape(shape).astype(np.float64))
+    out = np.empty(values.shape, dtype=np.float64)
+    for k in range(values.shape[1]):
+        out[:, k] = read(np.bincount(flat, values[:, k], size).reshape(shape)) / np.maximum(c, 1e-300)
+    return out
+
+
+def _box5(a: np.ndarray) -> np.ndarray:
+    """The sums of ``a`` over the 5 x 5 cells about each cell (zero beyond the edges)."""
+    p = np.pad(a, ((3, 2), (3, 2)))
+    c = np.cumsum(np.cumsum(p, axis=0), axis=1)
+    return c[5:, 5:] - c[:-5, 5:] - c[5:, :-5] + c[:-5, :-5]
 
 
 def fragment_drops(pos: np.ndarray, piece: np.ndarray, keys: np.ndarray, d: float, depth: float,
