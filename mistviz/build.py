@@ -464,6 +464,7 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
             P = gsurf.span_particles(wpos, wvel, wid, d, depth, sprm, seed)
         if "surface" in layers:
             p, f, n = gsurf.reconstruct(P, d, sprm)
+            p, n = gsurf.churn_surface(p, f, n, wpos, wvel, d, sprm, seed)
             if sheet_ext is not None:
                 sp, sf, sn = gsheet.sheet_mesh(nappe_data, d, depth, sheet_ext, shprm, sprm, seed)
                 p, f, n = np.concatenate([p, sp]), np.concatenate([f, sf + len(p)]), np.concatenate([n, sn])

@@ -252,13 +252,19 @@ def test_churned_water_is_lifted_by_its_eddies_and_calm_water_is_not():
 
 def test_a_churned_pool_differs_across_the_span_and_a_calm_one_does_not():
     """A 2D pool's waves are the same in every section of the span: without the churn they came
-    out as parallel glass ridges. The stirred half's layers now move vertically by up to
-    centimetres, the calm half's not at all."""
+    out as parallel glass ridges. The stirred half's surface now moves vertically by up to
+    centimetres, varying across the span, the calm half's not at all; the mesh keeps its
+    triangles and its normals stay unit vectors."""
     pos, vel = _pool(0.3)
-    P = S.sheet_layers(pos, vel, D, DEPTH, S.SurfaceParams(), seed=1).reshape(-1, len(pos), 3)
-    dy = P[:, :, 1] - pos[None, :, 1]
-    stirred, calm = (pos[:, 0] > 0.06) & (pos[:, 0] < 0.24), pos[:, 0] > 0.42
-    assert np.abs(dy[:, stirred]).max() > 5e-3
-    assert np.abs(dy[:, calm]).max() < 1e-9
-    flat = S.sheet_layers(pos, vel, D, DEPTH, S.SurfaceParams(churn=0.0), seed=1).reshape(-1, len(pos), 3)
-    assert np.abs(flat[:, :, 1] - pos[None, :, 1]).max() < 2e-3   # the sheet's own spread of slow water only
+    prm = S.SurfaceParams()
+    p, f, n = S.reconstruct(S.sheet_layers(pos, vel, D, DEPTH, prm, seed=1), D, prm)
+    q, m = S.churn_surface(p, f, n, pos, vel, D, prm, seed=1)
+    dy = q[:, 1] - p[:, 1]
+    assert np.allclose(q[:, [0, 2]], p[:, [0, 2]])                 # vertical only
+    stirred, calm = (p[:, 0] > 0.06) & (p[:, 0] < 0.24), p[:, 0] > 0.42
+    assert np.abs(dy[stirred]).max() > 5e-3
+    assert np.abs(dy[calm]).max() == 0.0 and np.allclose(m[calm], n[calm], atol=1e-12)
+    top = stirred & (p[:, 1] > 0.1)                                 # the stirred surface, across the span
+    assert np.std(dy[top & (p[:, 2] < -0.1)] - dy[top & (p[:, 2] < -0.1)].mean()) > 1e-3
+    assert np.allclose(np.linalg.norm(m, axis=1), 1.0)
+    assert np.array_equal(S.churn_surface(p, f, n, pos, vel, D, S.SurfaceParams(churn=0.0))[0], p)

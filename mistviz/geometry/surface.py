@@ -50,9 +50,9 @@ the plane.
 
 *Churned water.* Where the water churns (the plunge point, the pool's
 surface beside it, the water over a sill) its velocity varies from particle
-to particle: the 2D run resolves the large eddies there, and the layers are
-moved vertically as well, by ``churn * q^2 / (2 g)`` times the same field
-``eta``, with ``q^2`` the resolved turbulent kinetic energy (twice over: the
+to particle: the 2D run resolves the large eddies there, and the
+reconstructed surface is moved vertically (:func:`churn_surface`), by
+``churn * q^2 / (2 g)`` times the same field ``eta``, with ``q^2`` the resolved turbulent kinetic energy (twice over: the
 mean over the particles within ``L = churn_radius`` d of each one's squared
 speed relative to the mean velocity there), and at most ``L``. A surface
 stirred by turbulence of velocity scale ``q`` is lifted and dropped by about
@@ -61,7 +61,12 @@ the eddies' own size (Brocchini and Peregrine 2001, "The dynamics of strong
 turbulence at free surfaces. Part 1. Description", J. Fluid Mech. 449,
 225-254: strong turbulence, the surface's deformation in the gravity-ruled
 part of their diagram). Without it a pool's waves, uniform across the span
-in a 2D run, came out as parallel glass ridges. Water that moves together
+in a 2D run, came out as parallel glass ridges. The surface is moved, not
+the particles before it is reconstructed: particles of one body moved by
+different amounts open gaps inside it, which splashsurf closes into
+bubbles (on the quick_pool frame at t = 3 s, 2.8 % of the mesh's edges in
+the middle half of the span bent by more than 30 degrees, against 1.35 %
+without the churn, three quarters of them below the pool's surface). Water that moves together
 (the tank, the crest, the falling sheet, the calm end of a pool) has a ``q``
 of millimetres per second and is left as it was.
 
@@ -246,38 +251,69 @@ def sheet_layers(pos: np.ndarray, vel: np.ndarray, d: float, depth: float, param
     P[:, :, 2] = z[:, None]
     eta = disturbance_layers(pos, z, d, params, seed)
     P[:, :, :2] += (amp[None, :] * eta)[:, :, None] * nrm[None, :, :]
-    if params.churn > 0:
-        # the churned water's own surface disturbance, vertical (module docstring, "Churned water")
-        P[:, :, 1] += churn_amplitude(pos, vel, d, params)[None, :] * eta
     return P.reshape(-1, 3)
 
 
-def churn_amplitude(pos: np.ndarray, vel: np.ndarray, d: float, params: SurfaceParams) -> np.ndarray:
-    """(N,) the vertical disturbance of churned water (module docstring, "Churned water"):
-    ``churn * q^2 / (2 g)``, at most the eddies' size ``L = churn_radius d``, with ``q^2`` the
-    local mean (over about ``L`` each way) of the squared speed relative to the local mean
-    velocity (the resolved turbulent kinetic energy, twice over). The local means are box means
-    on a grid of spacing ``L / 2``, read at each particle by bilinear interpolation, so that the
-    amplitude varies smoothly from particle to particle."""
-    n = len(pos)
-    if n == 0:
-        return np.zeros(0)
+def churn_amplitude(pos: np.ndarray, vel: np.ndarray, d: float, params: SurfaceParams,
+                    at: np.ndarray | None = None) -> np.ndarray:
+    """The vertical disturbance of churned water (module docstring, "Churned water") at the
+    (Q, 2) points ``at`` (default: the particles ``pos``): ``churn * q^2 / (2 g)``, at most the
+    eddies' size ``L = churn_radius d``, with ``q^2`` the local mean (over about ``L`` each way)
+    of the particles' squared speed relative to the local mean velocity (the resolved turbulent
+    kinetic energy, twice over); zero where no particle is near. The local means are box means
+    on a grid of spacing ``L / 2``, read bilinearly, so that the amplitude varies smoothly."""
+    pos = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
+    at = pos if at is None else np.asarray(at, dtype=np.float64).reshape(-1, 2)
+    if len(pos) == 0 or len(at) == 0 or params.churn <= 0:
+        return np.zeros(len(at))
     L = params.churn_radius * d
     dev2 = ((vel - _local_mean(pos, vel, L)) ** 2).sum(axis=1)
-    q2 = _local_mean(pos, dev2[:, None], L)[:, 0]
+    q2 = _local_mean(pos, dev2[:, None], L, at=at)[:, 0]
     return np.minimum(params.churn * np.maximum(q2, 0.0) / (2.0 * G), L)
 
 
-def _local_mean(pos: np.ndarray, values: np.ndarray, L: float) -> np.ndarray:
-    """(N, k) the means of (N, k) ``values`` over the particles within about ``L`` of each one:
-    sums on a grid of spacing ``L / 2``, a box of 5 x 5 cells, read bilinearly."""
+def churn_surface(points: np.ndarray, faces: np.ndarray, normals: np.ndarray, pos: np.ndarray,
+                  vel: np.ndarray, d: float, params: SurfaceParams, seed: int = 0):
+    """The reconstructed surface with churned water lifted and dropped (module docstring,
+    "Churned water"): each vertex moved vertically by :func:`churn_amplitude` at its place in
+    the plane times the disturbance ``eta`` at its place in 3D; the normals of the vertices
+    moved by more than a hundredth of ``d`` taken from the moved triangles (blended in with
+    the amplitude up to ``d``). Returns (points, normals)."""
+    pts = np.array(points, dtype=np.float64).reshape(-1, 3)
+    nrm = np.array(normals, dtype=np.float64).reshape(-1, 3)
+    amp = churn_amplitude(pos, vel, d, params, at=pts[:, :2])
+    moved = amp > 0.01 * d
+    if not moved.any():
+        return pts, nrm
+    pts[moved, 1] += amp[moved] * disturbance(pts[moved], d, params, seed)
+    fresh = _vertex_normals(pts, np.asarray(faces, dtype=np.int64))
+    w = np.clip(amp / d, 0.0, 1.0)[:, None]
+    blend = np.where(moved[:, None], (1 - w) * nrm + w * fresh, nrm)
+    return pts, finite_normals(pts, faces, blend)
+
+
+def _vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(M, 3) the area-weighted mean of each vertex's triangles' normals (not normalised)."""
+    a, b, c = (points[faces[:, i]] for i in range(3))
+    fa = np.cross(b - a, c - a)
+    acc = np.zeros_like(points)
+    for i in range(3):
+        np.add.at(acc, faces[:, i], fa)
+    n = np.linalg.norm(acc, axis=1, keepdims=True)
+    return acc / np.maximum(n, 1e-300)
+
+
+def _local_mean(pos: np.ndarray, values: np.ndarray, L: float, at: np.ndarray | None = None) -> np.ndarray:
+    """(Q, k) the means of the particles' (N, k) ``values`` over the particles within about ``L``
+    of each of the (Q, 2) points ``at`` (default: the particles): sums on a grid of spacing
+    ``L / 2``, a box of 5 x 5 cells, read bilinearly; zero where no particle is near."""
     h = 0.5 * L
     lo = pos.min(axis=0) - 3 * h
     ij = np.floor((pos - lo) / h).astype(np.int64)
     shape = tuple(ij.max(axis=0) + 4)
     flat = ij[:, 0] * shape[1] + ij[:, 1]
     size = shape[0] * shape[1]
-    u = (pos - lo) / h - 0.5                    # cell-centred coordinates
+    u = ((pos if at is None else at) - lo) / h - 0.5          # cell-centred coordinates
     i0 = np.clip(np.floor(u).astype(np.int64), 0, np.array(shape) - 2)
     f = np.clip(u - i0, 0.0, 1.0)
 
@@ -287,9 +323,10 @@ def _local_mean(pos: np.ndarray, values: np.ndarray, L: float) -> np.ndarray:
                 + (1 - f[:, 0]) * f[:, 1] * b[i0[:, 0], i0[:, 1] + 1] + f[:, 0] * f[:, 1] * b[i0[:, 0] + 1, i0[:, 1] + 1])
 
     c = read(np.bincount(flat, minlength=size).reshape(shape).astype(np.float64))
-    out = np.empty(values.shape, dtype=np.float64)
+    out = np.zeros((len(u), values.shape[1]), dtype=np.float64)
+    near = c > 1e-9
     for k in range(values.shape[1]):
-        out[:, k] = read(np.bincount(flat, values[:, k], size).reshape(shape)) / np.maximum(c, 1e-300)
+        out[near, k] = read(np.bincount(flat, values[:, k], size).reshape(shape))[near] / c[near]
     return out
 
 
@@ -505,8 +542,11 @@ def finite_normals(points: np.ndarray, faces: np.ndarray, nrm: np.ndarray) -> np
 
 
 def water_surface(pos, vel, ids, d: float, depth: float, params: SurfaceParams | None = None, seed: int = 0):
-    """:func:`reconstruct` of :func:`span_particles`: points, faces, normals."""
-    return reconstruct(span_particles(pos, vel, ids, d, depth, params, seed), d, params)
+    """:func:`reconstruct` of :func:`span_particles`, churned (:func:`churn_surface`):
+    points, faces, normals."""
+    p, f, n = reconstruct(span_particles(pos, vel, ids, d, depth, params, seed), d, params)
+    p, n = churn_surface(p, f, n, pos, vel, d, params or SurfaceParams(), seed)
+    return p, f, n
 
 
 # ---------------------------------------------------------------- measures
