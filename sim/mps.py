@@ -276,6 +276,8 @@ class MPSScheme:
         self._re_close = max(cfg.collision_dist if cfg.collision else 0.0, cfg.repulsion_dist) * cfg.d
         self._lists: NeighbourLists | None = None
         self._lap_cache = None
+        #: the bound that set the last :meth:`stable_dt`: "dt_max", "courant", "viscous" or "depth"
+        self.bound = "dt_max"
         #: the farthest a particle moved from r* to r^{n+1} in the last step (m; :meth:`_pairs_margin`)
         self._moved = 0.0
         #: ``2 D / (lambda n0)`` of the Laplacian
@@ -343,14 +345,17 @@ class MPSScheme:
         engineering, J. Ocean Eng. Mar. Energy 2 (2016) 251-278.
         """
         cfg = self.cfg
-        dt = cfg.dt_max
+        dt, bound = cfg.dt_max, "dt_max"
         vmax = float(ops.max_speed(state.vel, state.kind, FLUID))     # 0 without fluid
-        if vmax > 0 and np.isfinite(vmax):
-            dt = min(dt, cfg.courant * cfg.d / vmax)
-        if cfg.nu > 0:
-            dt = min(dt, VISCOUS_SAFETY * self.lam_lap / (2 * DIM * cfg.nu))
+        if vmax > 0 and np.isfinite(vmax) and cfg.courant * cfg.d / vmax < dt:
+            dt, bound = cfg.courant * cfg.d / vmax, "courant"
+        if cfg.nu > 0 and VISCOUS_SAFETY * self.lam_lap / (2 * DIM * cfg.nu) < dt:
+            dt, bound = VISCOUS_SAFETY * self.lam_lap / (2 * DIM * cfg.nu), "viscous"
         if cfg.g > 0 and cfg.depth_courant > 0:
-            dt = min(dt, self.depth_dt(state))
+            h_depth = self.depth_dt(state)
+            if h_depth < dt:
+                dt, bound = h_depth, "depth"
+        self.bound = bound      # the time loop counts the steps each bound sets (RunSummary.bounds)
         return float(dt)
 
     def depth_time(self, state: ParticleState) -> float:

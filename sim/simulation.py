@@ -67,6 +67,9 @@ class RunSummary:
     removed: int
     log: list = field(default_factory=list)
     notes: str = ""
+    #: the steps of this call each bound of ``MPSScheme.stable_dt`` set ("dt_max", "courant", "viscous",
+    #: "depth"), and "output": the steps shortened to land on an output time (counted there, not under a bound)
+    bounds: dict = field(default_factory=dict)
 
     def __str__(self) -> str:
         text = (f"wrote {self.frames} frames to {self.out} (t = {self.t:.4g} s, {self.steps} steps, "
@@ -234,6 +237,7 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
         steps_here = 0
         ppe_iters = 0
         stats = {"neighbours": 0.0, "explicit": 0.0, "assemble": 0.0, "solve": 0.0}
+        bounds: dict[str, int] = {}
 
         def log_row(dt_last: float) -> dict:
             row = {"dt": dt_last, "wall_s": round(time.perf_counter() - wall0, 4),
@@ -278,6 +282,8 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
                 t_target = min(t_next, t_end)
                 h = scheme.stable_dt(state)
                 dt = step_toward(h, t_target - state.t)
+                which = scheme.bound if dt == h else "output"
+                bounds[which] = bounds.get(which, 0) + 1
                 if not dt > 0 or not np.isfinite(dt):
                     raise DivergenceError(state.step, state.t, f"the time step became {dt!r}")
                 before = state.copy(into=before)     # the arrays of the last step's copy, when they fit
@@ -320,7 +326,7 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
                     bar.close()
         wall = time.perf_counter() - wall0
         summary = RunSummary(out=out, frames=writer.index, steps=state.step, t=state.t, wall_s=wall,
-                             n_particles=state.N, removed=state.removed, log=io.read_log(out))
+                             n_particles=state.N, removed=state.removed, log=io.read_log(out), bounds=bounds)
         finalize = getattr(mod, "finalize", None)
         if finalize is not None and state.t >= t_end - 1e-12 * max(1.0, t_end):
             summary.notes = finalize(out, cfg, summary) or ""

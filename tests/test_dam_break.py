@@ -169,3 +169,16 @@ def test_quick_study_front_after_the_shift(tmp_path, capsys):
     from PIL import Image
     im = np.asarray(Image.open(png).convert("L"), float)
     assert im.shape[1] > 800 and im.std() > 10   # a drawn figure, not a blank page
+
+
+def test_splish_benchmark_without_the_peer_says_so_and_runs_nothing(tmp_path, capsys, monkeypatch):
+    spec = importlib.util.spec_from_file_location("bench_splish", ROOT / "benchmarks" / "bench_splish.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    monkeypatch.delenv("SPLISH_DIR", raising=False)
+    monkeypatch.setattr(mod, "OUT", tmp_path / "out")
+    assert mod.main(["--splish", str(tmp_path / "nowhere")]) == 2
+    assert mod.main([]) == 2
+    text = capsys.readouterr().out.strip().splitlines()
+    assert len(text) == 2 and all(t.startswith("SPlisHSPlasH is not installed") for t in text)
+    assert not (tmp_path / "out").exists()

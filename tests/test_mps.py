@@ -144,6 +144,7 @@ def test_step_is_limited_to_the_stable_step_and_courant_half_stays_finite():
     v = np.sqrt((s.vel[f] ** 2).sum(1)).max()
     assert v < 2 * np.sqrt(2 * cfg.g * 2 * a)   # no particle faster than twice the free-fall speed
     assert scheme.stable_dt(s) == pytest.approx(min(cfg.dt_max, 0.5 * d / v), rel=1e-12)
+    assert scheme.bound == ("courant" if 0.5 * d / v < cfg.dt_max else "dt_max")
 
 
 def test_very_viscous_tank_is_limited_by_the_viscous_bound_and_stays_at_rest():
@@ -152,7 +153,7 @@ def test_very_viscous_tank_is_limited_by_the_viscous_bound_and_stays_at_rest():
     scheme = MPSScheme(cfg, s)
     dt = scheme.stable_dt(s)
     assert dt == pytest.approx(0.5 * scheme.lam_lap / (4 * cfg.nu), rel=1e-12)
-    assert dt < 1e-4
+    assert dt < 1e-4 and scheme.bound == "viscous"
     _run(scheme, s, 150 * dt)
     f = s.kind == FLUID
     assert np.isfinite(s.pos).all()

@@ -188,3 +188,16 @@ def test_a_failed_frame_write_stops_the_run_with_its_error(tmp_path, monkeypatch
     for f in frames:
         io.read_snapshot(f)
     assert not list(tmp_path.glob("*.tmp*"))
+
+
+def test_summary_counts_the_steps_each_bound_of_the_step_set(tmp_path):
+    # a tank at rest: the first step (no pressure yet, so no depth) is dt_max's, then the depth bound
+    # (7e-4 s at d = 1 cm and 0.3 m of water) sets every step but those shortened to land on an output
+    cfg = _cfg("hydrostatic", "d=0.01", "W=0.1", "H=0.3", "t_end=0.04", "output_dt=0.02")
+    s = run("hydrostatic", cfg, out=tmp_path, progress=False, vtu=False)
+    assert sum(s.bounds.values()) == s.steps
+    assert set(s.bounds) <= {"dt_max", "depth", "output"}
+    assert s.bounds["dt_max"] == 1
+    assert 1 <= s.bounds["output"] <= 4           # at most two steps before each of the two outputs
+    assert s.bounds["depth"] == s.steps - 1 - s.bounds["output"]
+    assert s.bounds["depth"] > 40                   # 0.04 s in steps of about 7e-4 s

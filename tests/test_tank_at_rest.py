@@ -77,11 +77,11 @@ def test_depth_bound_follows_the_hydrostatic_head():
     scheme = MPSScheme(cfg, s)
     # before the first solve (no pressure) the depth is 0: the bound is above dt_max at d = 1 cm
     assert scheme.depth_dt(s) == pytest.approx(cfg.depth_courant * d / np.sqrt(cfg.g * DEPTH_OFFSET * d))
-    assert scheme.stable_dt(s) == cfg.dt_max
+    assert scheme.stable_dt(s) == cfg.dt_max and scheme.bound == "dt_max"
     f = s.kind == FLUID
     s.p[f] = cfg.rho * cfg.g * (0.6 - s.pos[f, 1])
     s.p[np.flatnonzero(f)[:30]] = 1e6         # spikes on 30 of 1200 particles do not shorten the step
     h = scheme.stable_dt(s)
     head = 0.6                                # twice the median of rho g (H - y)
     assert h == pytest.approx(cfg.depth_courant * d / np.sqrt(cfg.g * (head + DEPTH_OFFSET * d)), rel=0.03)
-    assert h < cfg.dt_max and h == scheme.depth_dt(s)
+    assert h < cfg.dt_max and h == scheme.depth_dt(s) and scheme.bound == "depth"
