@@ -331,6 +331,13 @@ class SolverConfig(Config):
     - ``ppe_tol = 1e-4`` (relative residual): the same dam-break front and
       tank at rest as 1e-6 with half the Jacobi iterations; 1e-3 moved the
       tip of the falling-water sheet by 3 cm.
+    - ``courant = 0.4``: the step of divergence-free SPH (Bender and
+      Koschier 2017, ``0.4 d / max|u|``), twice the 0.2 of Koshizuka and
+      Oka (1996). The 1 m dam break at d = 0.015 m takes 1,620 steps to 1 s
+      instead of 2,493 with the same front (1.3 / 1.1 % from Martin and
+      Moyce's two sets after the best shift, at both); at rest and in the
+      falling water's quick preset the bound never sets a step
+      (``docs/solver-convergence.md``, "The step size").
     - ``depth_courant = 0.16``: a lattice tank at rest moves, and its
       kinetic energy then grows tenfold in 0.2-0.3 s, once ``dt sqrt(g (H +
       23 d)) / d`` passes 0.23 (20 to 80 rows; ``MPSScheme.stable_dt``); 0.7
@@ -371,7 +378,7 @@ class SolverConfig(Config):
     t_end: float = param(1.0, "s", "end time of the run", min=0.0, min_exclusive=True)
     output_dt: float = param(0.05, "s", "interval between snapshots", min=0.0, min_exclusive=True)
     dt_max: float = param(1e-3, "s", "largest time step", min=0.0, min_exclusive=True)
-    courant: float = param(0.2, "", "Courant number bounding the time step", min=0.0, min_exclusive=True, max=1.0)
+    courant: float = param(0.4, "", "Courant number bounding the time step", min=0.0, min_exclusive=True, max=1.0)
     depth_courant: float = param(0.16, "", "depth bound of the time step, dt sqrt(g (H + 23 d)) / d (0: off)",
                                  min=0.0, max=1.0)
     rho: float = param(998.2, "kg/m^3", "water density", min=0.0, min_exclusive=True)

@@ -330,8 +330,11 @@ class MPSScheme:
         ``c ~ 10 sqrt(g H)`` of weakly compressible SPH, Monaghan 1994),
         with an offset of 23 d that the measurements need; no published
         bound for the semi-implicit MPS was found that gives the constant.
-        The Courant bound of the literature (``courant <= 0.2``, Koshizuka
-        and Oka 1996; Gotoh and Khayyer 2016) vanishes at rest.
+        The Courant bound of the MPS literature (``courant <= 0.2``,
+        Koshizuka and Oka 1996; Gotoh and Khayyer 2016) vanishes at rest; the
+        default 0.4 is divergence-free SPH's (Bender and Koschier 2017),
+        with which the dam break's front is the one of 0.2
+        (``docs/solver-convergence.md``).
 
         References
         ----------
@@ -343,6 +346,8 @@ class MPSScheme:
         H. Gotoh and A. Khayyer, Current achievements and future perspectives
         for projection-based particle methods with applications in ocean
         engineering, J. Ocean Eng. Mar. Energy 2 (2016) 251-278.
+        J. Bender and D. Koschier, Divergence-free SPH for incompressible and
+        viscous fluids, IEEE Trans. Vis. Comput. Graph. 23 (2017) 1193-1206.
         """
         cfg = self.cfg
         dt, bound = cfg.dt_max, "dt_max"

@@ -296,7 +296,8 @@ def test_a_jet_slowing_under_gravity_keeps_its_lists_for_several_steps():
     d = 0.01
     s = assemble(lattice(0, 0.1, 0, 0.1, d), [], d)
     s.vel[s.kind == FLUID, 1] = 4.0
-    scheme = MPSScheme(SolverConfig(d=d), s)
+    # Courant 0.2: steps of 5e-4 s at 4 m/s, below dt_max (at the default 0.4 dt_max would set them)
+    scheme = MPSScheme(SolverConfig(d=d, courant=0.2), s)
     builds, dts = 0, []
     for _ in range(40):
         h = scheme.stable_dt(s)

@@ -1,7 +1,7 @@
 """Tanks at rest stay at rest at the default solver settings, deep ones included.
 
 Each test runs ``falling-water run hydrostatic`` through :func:`sim.simulation.run`
-(default ``dt_max = 1e-3 s``, ``courant = 0.2``, output every 0.1 s) for 3 s
+(default ``dt_max = 1e-3 s``, ``courant = 0.4``, output every 0.1 s) for 3 s
 and checks every output:
 
 - rms speed of the fluid ``sqrt(2 ke / (rho d^2 N))`` below 1 mm/s (at rest
