@@ -19,6 +19,8 @@ with the wall time of each run).
 Takes about 30 seconds on 2 idle cores at the default resolutions (65 s on a
 loaded machine); ``--quick`` runs two coarse resolutions in 5-10 seconds. ``--a 1 --d 0.03`` runs the
 geometry of PySPH's ``dam_break_2d`` example (a 1 m column) at d = 3 cm.
+``--set NAME=VALUE`` (repeatable) changes a solver setting of every run,
+as ``falling-water run --set`` does.
 
 The output interval changes the step sequence (steps are shortened to land
 on outputs), and the edge front, which follows any tip particle with one
@@ -118,7 +120,12 @@ def main(argv=None) -> int:
     ap.add_argument("--d", type=float, nargs="+", help="particle diameters in m instead of a/N")
     ap.add_argument("--output-dt", type=float, help=f"output interval in s (default {OUTPUT_DT} in T)")
     ap.add_argument("--out", type=Path, default=OUT, help="folder of the table and the plot")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a solver setting for every run (repeatable), as falling-water run --set")
     args = ap.parse_args(argv)
+    if any("=" not in item for item in args.set):
+        ap.error("--set takes NAME=VALUE, for example --set courant=0.2")
+    sets = dict(item.split("=", 1) for item in args.set)
     from sim.validation import REFERENCES as REFS
 
     if args.d:
@@ -132,7 +139,7 @@ def main(argv=None) -> int:
           f"{'dZ/dT':>6} {'exp':>6}")
     with tempfile.TemporaryDirectory() as tmp:
         for n in res:
-            r = run_resolution(n, Path(tmp), a=args.a, output_dt=args.output_dt)
+            r = run_resolution(n, Path(tmp), a=args.a, output_dt=args.output_dt, **sets)
             rows.append(r)
             for front, comps in r["comparisons"].items():
                 for ref, c in comps.items():

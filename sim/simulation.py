@@ -74,6 +74,8 @@ class RunSummary:
     def __str__(self) -> str:
         text = (f"wrote {self.frames} frames to {self.out} (t = {self.t:.4g} s, {self.steps} steps, "
                 f"{self.n_particles} particles, {self.removed} removed) in {self.wall_s:.1f} s")
+        if self.bounds:
+            text += "; steps set by " + ", ".join(f"{k} {v}" for k, v in sorted(self.bounds.items()))
         return text + (f"\n{self.notes}" if self.notes else "")
 
 

@@ -201,3 +201,4 @@ def test_summary_counts_the_steps_each_bound_of_the_step_set(tmp_path):
     assert 1 <= s.bounds["output"] <= 4           # at most two steps before each of the two outputs
     assert s.bounds["depth"] == s.steps - 1 - s.bounds["output"]
     assert s.bounds["depth"] > 40                   # 0.04 s in steps of about 7e-4 s
+    assert f"steps set by depth {s.bounds['depth']}, dt_max 1, output {s.bounds['output']}" in str(s)
