@@ -338,6 +338,14 @@ class SolverConfig(Config):
       Moyce's two sets after the best shift, at both); at rest and in the
       falling water's quick preset the bound never sets a step
       (``docs/solver-convergence.md``, "The step size").
+    - ``depth_tau_step = 0`` (off): above steps of this many ``d / sqrt(g
+      (H + 23 d))`` the depth cap of the relaxation time shrinks as ``1 /
+      h`` (:meth:`MPSScheme.density_tau`). With 0.16 and the depth bound
+      doubled (``depth_courant = 0.32``, ``dt_max = 2e-3``) every tank at
+      rest of ``tests/test_tank_at_rest.py`` stays at rest over 3 s and
+      the 1 m dam break takes 1,244 steps with its front, but the quick
+      dam-break study's coarse front (a/d = 8) moves out of its test
+      (``docs/solver-convergence.md``, "The step size").
     - ``depth_courant = 0.16``: a lattice tank at rest moves, and its
       kinetic energy then grows tenfold in 0.2-0.3 s, once ``dt sqrt(g (H +
       23 d)) / d`` passes 0.23 (20 to 80 rows; ``MPSScheme.stable_dt``); 0.7
@@ -405,6 +413,9 @@ class SolverConfig(Config):
                            min=0.0, min_exclusive=True)
     depth_tau: float = param(12.0, "", "the density error's relaxation time is at most this many d / sqrt(g (H + 23 d)) "
                              "(0: ppe_tau alone)", min=0.0)
+    depth_tau_step: float = param(0.0, "", "above steps of this many d / sqrt(g (H + 23 d)), the depth cap of the "
+                                  "relaxation time shrinks as 1 / step (0: off; 0.16 keeps the default depth "
+                                  "bound's runs)", min=0.0)
     div_tau: float = param(1e-3, "s", "relaxation time of the divergence a step leaves to the next "
                            "(0: removed at every step)", min=0.0)
     gradient: str = param("corrected", "", "pressure gradient model", choices=("standard", "corrected", "cmps"))

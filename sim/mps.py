@@ -383,7 +383,7 @@ class MPSScheme:
         """The depth bound of :meth:`stable_dt` (s): ``depth_courant d / sqrt(g (H + DEPTH_OFFSET d))``."""
         return self.cfg.depth_courant * self.depth_time(state)
 
-    def density_tau(self, state: ParticleState) -> float:
+    def density_tau(self, state: ParticleState, h: float | None = None) -> float:
         """The relaxation time of the density error (s): ``min(ppe_tau, depth_tau d / sqrt(g (H + 23 d)))``.
 
         A lattice tank at rest under the relaxations as rates starts to move
@@ -401,10 +401,23 @@ class MPSScheme:
         slowly. With the relaxation time from the depth, the same tank stays
         at rest to 2.1 s at fixed steps of 7.2e-4 s and 1e-3 s, 1.3 and 1.8
         times its depth bound of 5.6e-4 s (``docs/solver-convergence.md``).
+
+        ``h``: the stable step. With ``depth_tau_step > 0`` a step above
+        ``depth_tau_step`` depth times shortens the cap to ``depth_tau
+        depth_tau_step t_d^2 / h``: at twice the depth bound (``depth_courant
+        = 0.32``, ``depth_tau_step = 0.16``) the 20 x 60 tank, which moves
+        from 2.5 s with the cap alone, stays at rest over 3 s, as do the
+        tanks of 40 x 60, 40 x 80, 80 x 40 (d = 1 cm) and 40 x 20 (d = 2 cm).
         """
         cfg = self.cfg
         if cfg.depth_tau > 0:
-            return float(min(cfg.ppe_tau, cfg.depth_tau * self.depth_time(state)))
+            t_d = self.depth_time(state)
+            cap = cfg.depth_tau * t_d
+            if cfg.depth_tau_step > 0 and h is not None and h > cfg.depth_tau_step * t_d:
+                # steps longer than depth_tau_step t_d relax over depth_tau depth_tau_step t_d^2 / h: the
+                # density term's weight gamma = h / tau then grows as h^2, a stiffness per unit time
+                cap *= cfg.depth_tau_step * t_d / h
+            return float(min(cfg.ppe_tau, cap))
         return float(cfg.ppe_tau)
 
     # ------------------------------------------------------------------ the step
@@ -674,7 +687,7 @@ class MPSScheme:
         # the pairs' distances and solver weights at r*, where r_src is r* (the fluid, or every particle
         # without the falling frame)
         same = kind == FLUID if mirror else np.ones(state.N, np.bool_)
-        carry, gamma = self.relaxation(dt, h, self.density_tau(state))
+        carry, gamma = self.relaxation(dt, h, self.density_tau(state, h))
         # the divergence of u* less the share of the last step's velocity kept for later steps (at r*)
         u_div = u_src if carry == 0.0 else u_src - carry * state.vel
         dens = classify_density(r_src, kind, near[0], near[1], cfg.d, self.n0, self.classify_params,

@@ -85,3 +85,46 @@ def test_depth_bound_follows_the_hydrostatic_head():
     head = 0.6                                # twice the median of rho g (H - y)
     assert h == pytest.approx(cfg.depth_courant * d / np.sqrt(cfg.g * (head + DEPTH_OFFSET * d)), rel=0.03)
     assert h < cfg.dt_max and h == scheme.depth_dt(s) and scheme.bound == "depth"
+
+
+def test_depth_tau_step_shortens_the_relaxation_only_above_its_step():
+    # depth_tau_step = 0.16: steps up to 0.16 d / sqrt(g (H + 23 d)) keep depth_tau's cap; a step twice
+    # as long relaxes over half of it (gamma = h / tau four times the weight); off (0) the cap ignores h
+    from sim.cases.base import assemble, lattice, tank_walls
+    from sim.config import SolverConfig
+    from sim.mps import MPSScheme
+    from sim.state import FLUID
+
+    d = 0.01
+    s = assemble(lattice(0, 0.2, 0, 0.6, d), [tank_walls(0, 0.2, 0, 0.65, d)], d)
+    f = s.kind == FLUID
+    s.p[f] = 1000.0 * 9.81 * (0.6 - s.pos[f, 1])
+    on = MPSScheme(SolverConfig(d=d, depth_tau_step=0.16), s)
+    off = MPSScheme(SolverConfig(d=d), s)
+    t_d = on.depth_time(s)
+    cap = 12.0 * t_d
+    assert cap < 0.1                                     # the depth cap, not ppe_tau, sets tau here
+    for h in (0.05 * t_d, 0.16 * t_d):
+        assert on.density_tau(s, h) == pytest.approx(cap, rel=1e-12)
+    assert on.density_tau(s, 0.32 * t_d) == pytest.approx(0.5 * cap, rel=1e-12)
+    assert on.density_tau(s, 0.64 * t_d) == pytest.approx(0.25 * cap, rel=1e-12)
+    for h in (0.16 * t_d, 0.64 * t_d, None):
+        assert off.density_tau(s, h) == pytest.approx(cap, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_tank_stays_at_rest_at_twice_the_depth_bound_with_depth_tau_step(tmp_path):
+    # depth_courant = 0.32 alone: the 20 x 60 tank's kinetic energy grows from 2.5 s (3.0e-6 J/m at 3 s);
+    # with depth_tau_step = 0.16 it stays near 5e-7 J/m (docs/solver-convergence.md, "The step size")
+    nx, ny, d = 20, 60, 0.01
+    cfg = resolve_case_config(get_case("hydrostatic"), None,
+                              [f"d={d}", f"W={nx * d}", f"H={ny * d}", f"t_end={T_END}", "output_dt=0.1",
+                               "depth_courant=0.32", "dt_max=2e-3", "depth_tau_step=0.16"])
+    s = run("hydrostatic", cfg, out=tmp_path, progress=False, vtu=False)
+    assert s.bounds["depth"] > 0.95 * s.steps
+    t = np.array([r["t"] for r in s.log])
+    ke = np.array([r["ke"] for r in s.log])
+    v_rms = np.sqrt(2.0 * ke / (cfg.rho * d * d * nx * ny))
+    _check(cfg, t, v_rms, np.array([r["p_err"] for r in s.log]))
+    late = ke[t > 2.0]
+    assert late.max() < 2 * ke[(t > 0.9) & (t < 2.0)].max(), "the kinetic energy grows after 2 s"
