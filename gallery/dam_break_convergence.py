@@ -19,6 +19,8 @@ with the wall time of each run).
 Takes about 30 seconds on 2 idle cores at the default resolutions (65 s on a
 loaded machine); ``--quick`` runs two coarse resolutions in 5-10 seconds. ``--a 1 --d 0.03`` runs the
 geometry of PySPH's ``dam_break_2d`` example (a 1 m column) at d = 3 cm.
+``--set NAME=VALUE`` (repeatable) changes a solver setting of every run,
+as ``falling-water run --set`` does.
 
 The output interval changes the step sequence (steps are shortened to land
 on outputs), and the edge front, which follows any tip particle with one
@@ -131,15 +133,14 @@ def distance_to_finest(rows: list[dict], key: str) -> list[float]:
     return [float(np.mean(np.abs(np.interp(finest["T"][sel], r["T"], r[key]) - zf) / zf)) for r in rows]
 
 
-# %%
-# The study
-# ---------
-# Every resolution in turn, each printed as it ends; then the table of every
-# measure, one row per resolution, front and reference (and the joint shift of
-# both Martin-Moyce sets).
 
 def study(args) -> int:
     """Run the resolutions asked for and write the table and the figure into ``args.out``."""
+    from sim.errors import UserError
+
+    if any("=" not in item for item in args.set):
+        raise UserError("--set takes NAME=VALUE, for example --set courant=0.2")
+    sets = dict(item.split("=", 1) for item in args.set)
     if args.d:
         res = tuple(args.a / d for d in args.d)
     else:
@@ -151,7 +152,7 @@ def study(args) -> int:
           f"{'dZ/dT':>6} {'exp':>6}")
     with tempfile.TemporaryDirectory() as tmp:
         for n in res:
-            r = run_resolution(n, Path(tmp), a=args.a, output_dt=args.output_dt)
+            r = run_resolution(n, Path(tmp), a=args.a, output_dt=args.output_dt, **sets)
             rows.append(r)
             for front, comps in r["comparisons"].items():
                 for ref, c in comps.items():
@@ -254,6 +255,8 @@ def main(argv=None) -> int:
     ap.add_argument("--a", type=float, default=A, help=f"column width in m (default {A})")
     ap.add_argument("--d", type=float, nargs="+", help="particle diameters in m instead of a/N")
     ap.add_argument("--output-dt", type=float, help=f"output interval in s (default {OUTPUT_DT} in T)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a solver setting for every run (repeatable), as falling-water run --set")
     return common.run(ap, argv, study)
 
 
