@@ -170,7 +170,7 @@ def test_a_resumed_inflow_run_supplies_the_same_particles(tmp_path):
     (("face = [[-0.05, 0.1], [0.65, 0.1]]", "face = [[-0.05, 0.1], [1e9, 0.1]]"),      # 1.46 TiB asked for
      "Wall 'floor' is 1e+09 m long: its 4 layers make 4e+11 particles"),
     (("velocity = 0.5", "velocity = 1e9"),                                              # frame 0, then a hang
-     "The fastest speed of the scene (inflow 'inlet' at 1e+09 m/s) sets the step to 2e-12 s"),
+     "The fastest speed of the scene (inflow 'inlet' at 1e+09 m/s) sets the step to 4e-12 s"),
     (("segment = [[0.0, 0.1], [0.0, 0.2]]", "segment = [[0.0, 0.35], [0.0, 0.45]]"),
      "Inflow 'inlet' lies outside the domain box"),
     (('[[sink]]\nname = "outflow"\nkind = "line"\npoints = [[0.5, 0.05], [0.5, 0.3]]', ""),
