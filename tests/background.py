@@ -85,8 +85,7 @@ def start(items: list) -> None:
         job.folder = Path(tempfile.mkdtemp(prefix="fw-suite-job-"))
         env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
         nice = ["nice", "-n", "19"] if shutil.which("nice") else []
-        job.proc = subprocess.Popen(nice + [str(a) for a in job.argv(job.folder)], cwd=ROOT, env=env,
-                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        job.proc = _launch(nice + [str(a) for a in job.argv(job.folder)], job.folder, env)
         late += mine
     if late:
         ids = {id(it) for it in late}
@@ -98,12 +97,19 @@ def wait(name: str, timeout: float = 900.0) -> tuple[int, str, str, Path]:
     job = JOBS[name]
     if job.proc is None:                  # run on its own (not through the collection): start it now
         job.folder = Path(tempfile.mkdtemp(prefix="fw-suite-job-"))
-        job.proc = subprocess.Popen([str(a) for a in job.argv(job.folder)], cwd=ROOT, stdout=subprocess.PIPE,
-                                    stderr=subprocess.PIPE, text=True)
+        job.proc = _launch([str(a) for a in job.argv(job.folder)], job.folder, dict(os.environ))
     if job.result is None:
-        out, err = job.proc.communicate(timeout=timeout)
+        job.proc.wait(timeout=timeout)
+        out, err = ((job.folder / f"job.{k}").read_text(errors="replace") for k in ("stdout", "stderr"))
         job.result = (job.proc.returncode, out, err, job.folder)
     return job.result
+
+
+def _launch(argv: list[str], folder: Path, env: dict) -> subprocess.Popen:
+    """Start ``argv`` with its output in files of ``folder`` (a pipe nobody reads until the
+    test comes would stop the job once it filled)."""
+    with open(folder / "job.stdout", "wb") as out, open(folder / "job.stderr", "wb") as err:
+        return subprocess.Popen(argv, cwd=ROOT, env=env, stdout=out, stderr=err)
 
 
 def stop_all() -> None:
@@ -111,6 +117,6 @@ def stop_all() -> None:
     for job in JOBS.values():
         if job.proc is not None and job.proc.poll() is None:
             job.proc.kill()
-            job.proc.communicate()
+            job.proc.wait()
         if job.folder is not None:
             shutil.rmtree(job.folder, ignore_errors=True)
