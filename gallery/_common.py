@@ -44,13 +44,11 @@ _ABSENT = object()
 
 
 def frame_number(text: str) -> str | int:
-    """A ``--frame`` value: ``last`` or a frame number (negative counts from the end)."""
-    if text == "last":
-        return text
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is neither 'last' nor a frame number") from None
+    """A ``--frame`` value: ``last`` or a frame number (negative counts from the end), as the
+    toolkit's own commands take it."""
+    from mistviz.cli import frame_arg
+
+    return frame_arg(text)
 
 
 def parser(doc: str | None, *, run_dir: Path | str | None = None, run_required: bool = False,

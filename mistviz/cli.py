@@ -69,7 +69,8 @@ def _positive(text: str) -> float:
     return v
 
 
-def _frame(text: str) -> str | int:
+def frame_arg(text: str) -> str | int:
+    """A ``--frame`` value: ``last`` or a frame number (negative counts from the end)."""
     if text == "last":
         return text
     try:
@@ -123,7 +124,7 @@ def parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="render one frame of a run folder")
     _scene_args(r)
     _view_args(r)
-    r.add_argument("--frame", type=_frame, default="last", help="frame number or 'last'")
+    r.add_argument("--frame", type=frame_arg, default="last", help="frame number or 'last'")
     r.add_argument("--out", type=Path, required=True, metavar="IMAGE.png")
     _image_args(r, 1280, 720)
 
@@ -144,14 +145,14 @@ def parser() -> argparse.ArgumentParser:
                                       "mist points, with one ParaView series (.pvd) per layer")
     _scene_args(e)
     e.add_argument("--out", type=Path, required=True, metavar="FOLDER")
-    e.add_argument("--frame", type=_frame, action="append", metavar="N",
+    e.add_argument("--frame", type=frame_arg, action="append", metavar="N",
                    help="export only this frame (repeatable; 'last' for the last); default: every frame")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
 
     s = sub.add_parser("show", help="interactive raster preview of one frame")
     _scene_args(s)
     _view_args(s)
-    s.add_argument("--frame", type=_frame, default="last")
+    s.add_argument("--frame", type=frame_arg, default="last")
     return ap
 
 

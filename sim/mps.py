@@ -352,14 +352,16 @@ class MPSScheme:
         cfg = self.cfg
         dt, bound = cfg.dt_max, "dt_max"
         vmax = float(ops.max_speed(state.vel, state.kind, FLUID))     # 0 without fluid
-        if vmax > 0 and np.isfinite(vmax) and cfg.courant * cfg.d / vmax < dt:
-            dt, bound = cfg.courant * cfg.d / vmax, "courant"
-        if cfg.nu > 0 and VISCOUS_SAFETY * self.lam_lap / (2 * DIM * cfg.nu) < dt:
-            dt, bound = VISCOUS_SAFETY * self.lam_lap / (2 * DIM * cfg.nu), "viscous"
+        candidates = []
+        if vmax > 0 and np.isfinite(vmax):
+            candidates.append((cfg.courant * cfg.d / vmax, "courant"))
+        if cfg.nu > 0:
+            candidates.append((VISCOUS_SAFETY * self.lam_lap / (2 * DIM * cfg.nu), "viscous"))
         if cfg.g > 0 and cfg.depth_courant > 0:
-            h_depth = self.depth_dt(state)
-            if h_depth < dt:
-                dt, bound = h_depth, "depth"
+            candidates.append((self.depth_dt(state), "depth"))
+        for h_bound, name in candidates:          # the first of equal bounds keeps the step
+            if h_bound < dt:
+                dt, bound = h_bound, name
         self.bound = bound      # the time loop counts the steps each bound sets (RunSummary.bounds)
         return float(dt)
 
