@@ -6,12 +6,13 @@ backends.
 
 Usage::
 
-    python gallery/geometry_scenes.py [RUN ...] [--out gallery/out/scenes] [--width 1280 --height 720]
+    python gallery/geometry_scenes.py [RUN ...] [--out gallery/out/scenes] [--width 1280 --height 720] [--quick]
 
 Writes ``OUT/preview_NAME.png`` for every file in ``sim/scenes/`` (the walls, the
 water, the sources and sinks, the particle count and the expected time step; no
 run), and for each RUN its last frame as ``OUT/RUN_raster.png`` and
 ``OUT/RUN_povray.png`` (draft), with the structure read from the run's walls.json.
+``--quick`` draws the stills at 320x180 (the previews are the same).
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ SCENES = common.ROOT / "sim" / "scenes"
 def scenes(args) -> int:
     """Write the previews, and the stills of the runs of ``args.runs``, into ``args.out``."""
     out = common.out_folder(args.out)
+    width, height = (320, 180) if args.quick else (args.width, args.height)
     for f in sorted(SCENES.glob("*.toml")):
         r = preview(f, out / f"preview_{f.stem}.png")
         print(f"{r['out']}: {r['particles']} particles ({r['fluid']} water), expected dt {r['dt']:.3g} s")
@@ -48,7 +50,7 @@ def scenes(args) -> int:
             name = Path(run).name
             for backend in ("raster", "povray"):
                 png = out / f"{name}_{backend}.png"
-                mistviz.render(run, backend=backend, out=png, width=args.width, height=args.height, view="all")
+                mistviz.render(run, backend=backend, out=png, width=width, height=height, view="all")
                 print(png)
     return 0
 
@@ -56,10 +58,11 @@ def scenes(args) -> int:
 # %%
 # The command line
 # ----------------
-# ``RUN ...``, ``--out``, ``--width``, ``--height``.
+# ``RUN ...``, ``--out``, ``--width``, ``--height``, ``--quick``.
 
 def main(argv=None) -> int:
-    ap = common.parser(__doc__, out="gallery/out/scenes", out_help="output folder")
+    ap = common.parser(__doc__, out=common.OUT / "scenes", out_help="output folder",
+                       quick="the runs' stills at 320x180")
     ap.add_argument("runs", nargs="*", help="run folders of the scene case to draw")
     ap.add_argument("--width", type=int, default=1280)
     ap.add_argument("--height", type=int, default=720)

@@ -41,8 +41,12 @@ minus smallest):
 folders are ``RUNS/tu_{Tu}_s{seed}`` (``RUNS/paper_tu_{Tu}_s{seed}`` for
 the paper preset); missing ones are run with
 ``--run`` (one at a time, at lowered priority; 8-15 minutes each on 2 busy
-cores), else left out. Usage: ``python gallery/nappe_tu_table.py [--runs
-DIR] [--preset quick|paper] [--tu 0.005,0.015,0.03,0.08] [--seeds 0,1] [--run]``.
+cores), else left out. ``--quick`` runs (and reads) the coarse scene of
+the test suite instead (d = 2 cm, 0.55 m fall, 1 s, window [0.6, 1] s) at
+Tu 1.5 and 8 %, seed 0, under ``RUNS/quick``: the table's shape in seconds,
+not its figures. Usage: ``python gallery/nappe_tu_table.py [--runs DIR]
+[--preset quick|paper] [--tu 0.005,0.015,0.03,0.08] [--seeds 0,1] [--run]
+[--quick]``.
 """
 
 from __future__ import annotations
@@ -72,9 +76,17 @@ H_FALL = 0.3
 # One run folder a value of Tu and a seed, named by both (and by the preset
 # other than ``quick``); a missing one is run only when ``--run`` asks for it.
 
-def sets_of(preset: str) -> list[str]:
-    """The ``--set`` values of a run of ``preset`` (``t_end`` 2 s, window from 1.4 s)."""
-    return [f"preset={preset}", "t_end=2.0", "breakup_t0=1.4"]
+#: ``--quick``: the coarse falling water of the test suite, 1 s, and the values it runs
+QUICK_SETS = ["preset=quick", "d=0.02", "tank_length=0.3", "tank_depth=0.3", "fall_height=0.55",
+              "level0=1.2", "dt_max=1e-3", "t_end=1.0", "breakup_t0=0.6"]
+QUICK_TU = (0.015, 0.08)
+QUICK_SEEDS = (0,)
+
+
+def sets_of(preset: str, quick: bool = False) -> list[str]:
+    """The ``--set`` values of a run of ``preset`` (``t_end`` 2 s, window from 1.4 s; ``quick``:
+    :data:`QUICK_SETS`)."""
+    return list(QUICK_SETS) if quick else [f"preset={preset}", "t_end=2.0", "breakup_t0=1.4"]
 
 
 def run_folder(runs: Path, tu: float, seed: int, preset: str = "quick") -> Path:
@@ -82,8 +94,8 @@ def run_folder(runs: Path, tu: float, seed: int, preset: str = "quick") -> Path:
     return runs / f"{'' if preset == 'quick' else preset + '_'}tu_{tu:g}_s{seed}"
 
 
-def run_one(folder: Path, tu: float, seed: int, preset: str = "quick") -> None:
-    """Run the case at ``tu``, ``seed`` into ``folder`` at lowered priority."""
+def run_one(folder: Path, tu: float, seed: int, preset: str = "quick", quick: bool = False) -> None:
+    """Run the case at ``tu``, ``seed`` into ``folder`` at lowered priority (``quick``: :data:`QUICK_SETS`)."""
     from sim.cases import falling_water as fw
     from sim.simulation import resolve_case_config, run
 
@@ -91,7 +103,7 @@ def run_one(folder: Path, tu: float, seed: int, preset: str = "quick") -> None:
         os.nice(10)
     except OSError:
         pass
-    cfg = resolve_case_config(fw, None, sets_of(preset) + [f"Tu={tu}", f"seed={seed}"])
+    cfg = resolve_case_config(fw, None, sets_of(preset, quick) + [f"Tu={tu}", f"seed={seed}"])
     if folder.exists():
         import shutil
         shutil.rmtree(folder)
@@ -194,8 +206,10 @@ def tu_and_seeds(args) -> tuple[tuple[float, ...], tuple[int, ...]]:
     from sim.errors import UserError
 
     try:
-        tus = tuple(float(v) for v in args.tu.split(",")) if args.tu else TU_VALUES
-        seeds = tuple(int(v) for v in args.seeds.split(",")) if args.seeds else SEEDS
+        tus = (tuple(float(v) for v in args.tu.split(",")) if args.tu else
+               QUICK_TU if args.quick else TU_VALUES)
+        seeds = (tuple(int(v) for v in args.seeds.split(",")) if args.seeds else
+                 QUICK_SEEDS if args.quick else SEEDS)
     except ValueError:
         raise UserError("--tu takes numbers and --seeds whole numbers, separated by commas.") from None
     if any(not 0 < t <= 0.5 for t in tus) or any(s < 0 for s in seeds):
@@ -208,15 +222,15 @@ def tu_table(args) -> int:
     from sim.errors import UserError
 
     tus, seeds = tu_and_seeds(args)
-    runs = Path(args.runs)
+    runs = Path(args.runs) / "quick" if args.quick else Path(args.runs)
     rows, seeds_of = {}, {}
     for tu in tus:
         for seed in seeds:
             f = run_folder(runs, tu, seed, args.preset)
             if not (f / "breakup.json").is_file():
-                if not args.run:
+                if not (args.run or args.quick):
                     continue
-                run_one(f, tu, seed, args.preset)
+                run_one(f, tu, seed, args.preset, args.quick)
             rows.setdefault(tu, []).append(row_of(f))
             seeds_of.setdefault(tu, []).append(seed)
     if not rows:
@@ -242,10 +256,11 @@ def tu_table(args) -> int:
 # %%
 # The command line
 # ----------------
-# ``--runs DIR``, ``--tu``, ``--seeds``, ``--preset quick|paper``, ``--run``.
+# ``--runs DIR``, ``--tu``, ``--seeds``, ``--preset quick|paper``, ``--run``, ``--quick``.
 
 def main(argv: list[str] | None = None) -> int:
-    ap = common.parser(__doc__)
+    ap = common.parser(__doc__, quick="the coarse scene of the test suite, 1 s, Tu 1.5 and 8 %, seed 0 (run "
+                                      "when missing)")
     ap.add_argument("--runs", default=str(OUT), help="folder of the run folders")
     ap.add_argument("--tu", help="comma-separated Tu values (default 0.005,0.015,0.03,0.08)")
     ap.add_argument("--seeds", help="comma-separated seeds (default 0,1)")
