@@ -1,6 +1,6 @@
 """mistviz: the particle-system picture of falling water.
 
-A 2D particle snapshot becomes a backend-neutral :class:`mistviz.scene.Scene`
+A 2D particle snapshot becomes a backend-neutral :class:`mistviz.scenegraph.Scene`
 (:func:`build_scene`): the water outline, its pseudo-3D slab, water beads on
 the surface particles and the mist of the isolated ones. Render backends live
 in :mod:`mistviz.backends`. Importing this package loads nothing heavy; the

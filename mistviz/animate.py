@@ -7,7 +7,7 @@ Camera and stage
 1. the camera given with the scene options (``camera=``): the user's;
 2. the camera of a reference frame (``reference=N``): the one the still of
    frame ``N`` gets (:func:`mistviz.build.scene_for_run`);
-3. the default camera (:func:`mistviz.build.default_camera`) of the union of
+3. the default camera (:func:`mistviz.camera.default_camera`) of the union of
    the frames' boxes (:func:`animation_box`), at the movie's aspect ratio.
 
 The union box is read from the snapshots' arrays alone, without building a
@@ -63,7 +63,7 @@ import numpy as np
 
 from sim.errors import UserError
 
-from .scene import Background, Camera, Scene
+from .scenegraph import Background, Camera, Scene
 
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = 1
@@ -195,7 +195,8 @@ def animation_camera(run_dir, frames=None, *, aspect: float = 16 / 9, reference=
     scene_kw : the scene options (:func:`mistviz.build.build_scene`); a
         ``camera`` among them is the user's and wins.
     """
-    from .build import default_camera, scene_for_run
+    from .build import scene_for_run
+    from .camera import default_camera
 
     if scene_kw.get("camera") is not None:
         return scene_kw["camera"]

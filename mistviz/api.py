@@ -22,7 +22,7 @@ import numpy as np
 
 
 def scene(source, frame="last", *, look: str = "default", **options: Any):
-    """The :class:`mistviz.scene.Scene` of one snapshot (module docstring)."""
+    """The :class:`mistviz.scenegraph.Scene` of one snapshot (module docstring)."""
     from .build import build_scene, look as look_kw, look_config, scene_for_run
 
     kw = {"layers": look_config(look).layers, **look_kw(look), **options}

@@ -1,6 +1,8 @@
-"""From one particle snapshot to a backend-neutral :class:`mistviz.scene.Scene`.
+"""From one particle snapshot to a backend-neutral :class:`mistviz.scenegraph.Scene`.
 
-Layers (:data:`mistviz.scene.LAYERS`), each computed only when asked for:
+Layers (:data:`mistviz.scenegraph.LAYERS`), each made by its builder of
+:data:`LAYER_BUILDERS` (``structure_layer``, ``surface_layer``, ...) from the
+snapshot's :class:`LayerInputs`, and computed only when asked for:
 
 ``outline``  MeshLayer "outline": the outline polygons triangulated, flat at
              z = 0, normals +z, material WATER.
@@ -80,13 +82,7 @@ the particle moves and ages.
              beyond the slab, and a concrete apron at the ground level,
              material CONCRETE (:mod:`mistviz.geometry.structure`).
 
-The camera looks from the +z side, 25 degrees to the +x side and 10 degrees
-above, far enough that the box of its view (:func:`view_camera`: ``jet``, the
-falling water from the crest to where it lands, by default; ``all``;
-``pool``) fits a 30-degree vertical field of view at the image's aspect ratio.
-A key light, a sun with soft shadows in POV-Ray, comes from the upper right
-front (it lights the downstream face of a weir and the nappe's front), a
-sky-blue fill light (0.45, no shadows: the sky's light) from the left. The ``daylight``
+The camera and the lights are :mod:`mistviz.camera`'s (:func:`mistviz.camera.view_camera`). The ``daylight``
 background is a sky and a grass field at the ground level (``ground_y`` of
 ``walls.json``: the outflow level of the falling water, the underside of a
 tank; else the structure's lowest point, else one ``d`` below the lowest
@@ -108,7 +104,8 @@ import numpy as np
 from sim.errors import UserError
 from sim.state import BULK, FLUID, ISOLATED, SURFACE
 
-from .scene import (CONCRETE, DAYLIGHT, LAYERS, MIST, WATER, WHITEWATER, Background, Camera, Light, MeshLayer, Scene,
+from .camera import VIEWS
+from .scenegraph import (CONCRETE, DAYLIGHT, LAYERS, MIST, WATER, WHITEWATER, Background, Camera, MeshLayer, Scene,
                     SphereLayer, VolumeLayer)
 
 
@@ -122,41 +119,7 @@ def _load(snap, d=None) -> dict[str, Any]:
     raise UserError("The snapshot must be a file path or a dict of particle arrays.")
 
 
-def default_camera(lo, hi, *, view_angle: float = 30.0, azimuth: float = 25.0, elevation: float = 10.0,
-                   aspect: float = 4.0 / 3.0) -> Camera:
-    """A camera on the +z side that frames the box ``lo..hi`` (3-vectors, m).
 
-    The box's extent seen from the view direction (azimuth about y from +z
-    towards +x, elevation above the x-z plane) must fit the vertical field of
-    view ``view_angle`` and the horizontal one at ``aspect``; 10 % margin.
-    """
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    c = 0.5 * (lo + hi)
-    hx, hy, hz = 0.5 * (hi - lo)
-    az, el = np.radians(azimuth), np.radians(elevation)
-    tv = np.tan(np.radians(view_angle) / 2)
-    w = hx * np.cos(az) + hz * np.sin(az)
-    h = hy * np.cos(el) + (hz * np.cos(az) + hx * np.sin(az)) * np.sin(el)
-    dist = 1.1 * max(h / tv, w / (tv * aspect)) + hz
-    direction = np.array([np.sin(az) * np.cos(el), np.sin(el), np.cos(az) * np.cos(el)])
-    return Camera(position=tuple(float(v) for v in c + dist * direction),
-                  focal_point=tuple(float(v) for v in c), view_up=(0.0, 1.0, 0.0), view_angle=view_angle)
-
-
-def _lights(cam: Camera) -> tuple[Light, ...]:
-    c = np.asarray(cam.focal_point)
-    dist = float(np.linalg.norm(np.asarray(cam.position) - c))
-    key = np.array([0.45, 0.8, 0.65])
-    fill = np.array([-0.8, 0.3, 0.6])
-    key, fill = key / np.linalg.norm(key), fill / np.linalg.norm(fill)
-    return (Light(position=tuple(float(v) for v in c + dist * key), color=(1.0, 0.97, 0.92), intensity=1.0,
-                  kind="directional", soft=SUN_SOFT),
-            Light(position=tuple(float(v) for v in c + dist * fill), color=(0.85, 0.92, 1.0),
-                  intensity=0.45, kind="directional", shadowless=True))
-
-
-#: angular diameter (deg) of the key light: a sun whose shadows are soft in POV-Ray
-SUN_SOFT = 3.0
 
 
 def stage_background(lo, hi, ground_y: float, d: float) -> Background:
@@ -186,7 +149,7 @@ class SceneConfig:
 
     Attributes
     ----------
-    layers : names from :data:`mistviz.scene.LAYERS` (default: structure,
+    layers : names from :data:`mistviz.scenegraph.LAYERS` (default: structure,
         surface, whitewater, mist; the paper look: structure, slab, beads, mist).
     depth_factor : slab depth in particle diameters (the paper: 40).
     bead_rows : beads per surface particle across the depth.
@@ -276,9 +239,483 @@ class SceneConfig:
         return dataclasses.replace(self, **changes)
 
 
+#: backgrounds of :func:`build_scene`
+BACKGROUNDS = ("daylight", "checker")
+
+
+class LayerInputs:
+    """What the layer builders of one snapshot share, each part computed on first use.
+
+    The snapshot's arrays and masks, the scene's :class:`SceneConfig`, the files given beside it
+    (mist, walls, the run's nappe model, the clouds) and the parts that several layers use: the
+    2D water bodies and their fragments (``outline``, ``slab``, ``beads``), the water laid out
+    across the span with its void fraction and the nappe model's sheet (``surface``,
+    ``whitewater``, and ``mist``, which leaves out the clouds off a sheet that is drawn). A part
+    no asked-for layer touches is never computed. Builders record where their data came from
+    with :meth:`note`.
+    """
+
+    def __init__(self, data, cfg: "SceneConfig", *, mist=None, walls=None, clouds=None, nappe=None):
+        from .geometry import structure as gs
+
+        self.data, self.cfg = data, cfg
+        self.layers = cfg.layers
+        self.mist, self.clouds, self.nappe_given = mist, clouds, nappe
+        self.walls = gs.load_walls(walls)
+        self.d = float(data["d"])
+        self.depth = cfg.depth_factor * self.d
+        self.pos, self.kind, self.label = data["pos"], data["kind"], data["label"]
+        self.fluid = self.kind == FLUID
+        self.water = self.fluid & ((self.label == BULK) | (self.label == SURFACE))
+        self.surface = self.fluid & (self.label == SURFACE)
+        self.iso = self.fluid & (self.label == ISOLATED)
+        self.notes: list[tuple[str, str]] = []
+
+    def note(self, layer: str, text: str) -> None:
+        """Say where ``layer``'s data came from (``Scene.notes``)."""
+        self.notes.append((layer, text))
+
+    def computed(self, part: str) -> bool:
+        """Whether the shared part ``part`` (a property of this class) has been computed."""
+        return part in self.__dict__
+
+    @functools.cached_property
+    def pool(self) -> np.ndarray | None:
+        """The plunge pool's wall points (:func:`mistviz.geometry.structure.pool_outline`)."""
+        from .geometry.structure import pool_outline
+
+        return pool_outline(self.walls)
+
+    @functools.cached_property
+    def nappe(self) -> dict | None:
+        """The run's nappe model, read where the surface or the white water is drawn."""
+        if self.nappe_given is None or not ("whitewater" in self.layers or "surface" in self.layers):
+            return None
+        from sim.io import read_nappe_json
+
+        return self.nappe_given if isinstance(self.nappe_given, dict) else read_nappe_json(self.nappe_given)
+
+    @functools.cached_property
+    def fragment_params(self):
+        from .geometry.fragments import FragmentParams
+
+        return self.cfg.fragment_params or FragmentParams()
+
+    @functools.cached_property
+    def bead_params(self):
+        from .geometry.beads import BeadParams
+
+        return self.cfg.bead_params or BeadParams()
+
+    @functools.cached_property
+    def pieces(self) -> dict:
+        """The 2D water bodies, whole and in fragments, and each fragment's members, pieces across
+        the span, their transforms and centres (:mod:`mistviz.geometry.fragments`)."""
+        from .geometry.fragments import inside, piece_spans, piece_transforms, split_fragments
+        from .geometry.outline import body_area, fluid_outline
+
+        fprm, bprm, d, pos, water = self.fragment_params, self.bead_params, self.d, self.pos, self.water
+        bodies = []
+        if "outline" in self.layers or "slab" in self.layers or fprm.rows > 0 or bprm.rule == "broken":
+            bodies = fluid_outline(pos[water], d, self.cfg.outline_params)
+        whole, frags = split_fragments(bodies, d, fprm)
+        out = {"bodies": bodies, "whole": whole, "frags": frags, "members": [], "spans": [], "trans": [],
+               "centres": [], "in_frag": np.zeros(len(pos), dtype=bool)}
+        w_idx = np.flatnonzero(water)
+        for b in frags:
+            m = w_idx[inside(b, pos[water])]
+            key = int(self.data["id"][m].min()) if len(m) else int(round(b[0][:, 0].mean() / d))
+            out["members"].append(m)
+            out["in_frag"][m] = True
+            out["spans"].append(piece_spans(key, body_area(b), d, self.depth, fprm, self.cfg.seed))
+            out["trans"].append(piece_transforms(key, fprm, self.cfg.seed))
+            out["centres"].append(b[0].mean(axis=0))
+        return out
+
+    @functools.cached_property
+    def broken(self) -> np.ndarray:
+        """The surface particles where the surface is broken (:func:`mistviz.geometry.beads.broken_surface`)."""
+        from .geometry.beads import broken_surface
+
+        pc, pos, kind = self.pieces, self.pos, self.kind
+        broken = np.zeros(len(pos), dtype=bool)
+        if self.surface.any():
+            s_idx = np.flatnonzero(self.surface)
+            broken[s_idx] = broken_surface(pos[s_idx], pc["bodies"], pc["in_frag"][s_idx], self.d,
+                                           replace(self.bead_params, rule="broken"), isolated_pos=pos[self.iso],
+                                           wall_pos=pos[kind != FLUID])
+        return broken
+
+    @functools.cached_property
+    def surface_params(self):
+        from .geometry import surface as gsurf
+
+        return self.cfg.surface_params or gsurf.SurfaceParams()
+
+    @functools.cached_property
+    def sheet(self) -> tuple[Any, Any]:
+        """``(sheet_params, sheet_extent)`` of the nappe model's intact jet
+        (:func:`mistviz.geometry.sheet.sheet_extent`); the extent None where there is no nappe
+        model or the sheet is off."""
+        from .geometry import sheet as gsheet
+        from .geometry import structure as gs
+
+        prm = self.cfg.sheet_params or gsheet.SheetParams()
+        if self.nappe is None or not prm.enabled:
+            return prm, None
+        return prm, gsheet.sheet_extent(self.nappe, self.d, gs.ground_level(self.walls, []), prm)
+
+    @functools.cached_property
+    def nappe_extent(self):
+        """The nappe model's extent whether or not its sheet is drawn: where the jet lands, for
+        the white water's profiles."""
+        prm, ext = self.sheet
+        if ext is not None or self.nappe is None:
+            return ext
+        from .geometry import sheet as gsheet
+        from .geometry import structure as gs
+
+        return gsheet.sheet_extent(self.nappe, self.d, gs.ground_level(self.walls, []), prm)
+
+    @functools.cached_property
+    def spanned(self) -> dict:
+        """The water laid out across the span (:func:`mistviz.geometry.surface.span_particles`),
+        without the intact jet's particles where the model's sheet is drawn, and, with the
+        ``whitewater`` layer, each 3D particle's void fraction."""
+        from .geometry import surface as gsurf
+
+        sprm, d, water = self.surface_params, self.d, self.water
+        wpos, wvel, wid = self.pos[water], self.data["vel"][water], self.data["id"][water]
+        w_label = self.label[water]
+        c_imp = None
+        if "whitewater" in self.layers:
+            from .geometry import whitewater as gww
+
+            # the air taken in where the jet plunges into the pool, from all the water's flow
+            # (the jet's particles, left to the sheet below, included)
+            c_imp = gww.impact_void_fraction(wpos, wvel, d, self.pool)
+        shprm, ext = self.sheet if self.nappe is not None else (None, None)
+        if ext is not None:
+            from .geometry import sheet as gsheet
+
+            # the intact jet from the nappe model, down to its breakup length or its foot
+            # (mistviz.geometry.sheet); its particles are left to the sheet
+            keep = ~gsheet.jet_mask(wpos, self.nappe, d, ext, shprm)
+            # a small piece against the intact jet (within the surface kernel's reach, ``join``)
+            # is the jet's own water come loose at the resolution, as its mist clouds are: left
+            # to the sheet too, not drawn as a row of drops beside it
+            kpos = wpos[keep]
+            kpc = gsurf.pieces(kpos, d)
+            if len(kpc):
+                small = (np.bincount(kpc)[kpc] < sprm.max_fragment) & (kpc != 0)
+                off = gsurf.near_pieces(kpos, kpc, small, wpos[~keep], sprm.join * d)
+                keep[np.flatnonzero(keep)[off]] = False
+            wpos, wvel, wid, w_label = wpos[keep], wvel[keep], wid[keep], w_label[keep]
+            c_imp = None if c_imp is None else c_imp[keep]
+        out = {"wpos": wpos, "wvel": wvel, "c3": None}
+        if "whitewater" in self.layers:
+            from .geometry import whitewater as gww
+
+            if self.nappe is not None:
+                # the jet's profiles end where it lands in the pool; the pool's air is the impact's
+                foot = self.nappe_extent
+                c = gww.nappe_void_fraction(wpos, self.nappe, d, s_end=None if foot is None else foot.s_foot)
+                self.note("whitewater", "void fraction from nappe.json")
+            else:
+                c = gww.void_fraction(wvel, w_label == SURFACE, gsurf.fragment_mask(wpos, d, sprm), d,
+                                      sprm.turbulence())
+                self.note("whitewater", "void fraction estimated: no nappe.json")
+            if np.any(c_imp > 0):
+                c = np.maximum(c, c_imp)
+                self.note("whitewater", f"the plunge point's air on {int(np.count_nonzero(c_imp > 1e-3))} "
+                                        f"pool particles")
+            out["P"], out["c3"] = gsurf.span_particles(wpos, wvel, wid, d, self.depth, sprm, self.cfg.seed, values=c)
+        else:
+            out["P"] = gsurf.span_particles(wpos, wvel, wid, d, self.depth, sprm, self.cfg.seed)
+        return out
+
+    @functools.cached_property
+    def structure(self) -> tuple[MeshLayer | None, list, float | None]:
+        """The structure layer (None where it is not drawn or has nothing), its 2D bodies and the
+        ground level (None: unknown)."""
+        from .geometry import structure as gs
+
+        draw, d, cfg = "structure" in self.layers, self.d, self.cfg
+        if self.walls is not None:
+            bodies = gs.wall_bodies(self.walls, float(self.data.get("t", 0.0)))
+        elif draw:
+            bodies = gs.particle_bodies(self.pos, self.kind, d)
+        else:
+            bodies = []
+        ground = gs.ground_level(self.walls, bodies)
+        if not draw or not bodies:
+            return None, bodies, ground
+        prm = cfg.structure_params or gs.StructureParams()
+        if cfg.camera is None and cfg.view == "eye" and prm.side_walls is None:
+            prm = replace(prm, side_walls=True)
+        solids = gs.structure_solids(bodies, self.depth, d, ground_y=ground, water_xy=self.pos[self.water],
+                                     params=prm)
+        p, f, n = gs.structure_mesh(solids, crease=prm.crease)
+        if not len(f):
+            return None, bodies, ground
+        return MeshLayer("structure", p, f, CONCRETE, n, prisms=tuple(solids)), bodies, ground
+
+
+def structure_layer(li: LayerInputs) -> tuple:
+    """The solid walls and the apron (module docstring, ``structure``)."""
+    layer = li.structure[0]
+    return () if layer is None else (layer,)
+
+
+def outline_layer(li: LayerInputs) -> tuple:
+    """The outline polygons, flat at z = 0 (module docstring, ``outline``)."""
+    from .geometry.slab import outline_mesh
+
+    bodies = li.pieces["bodies"]
+    if not bodies:
+        return ()
+    p, f, n = outline_mesh(bodies)
+    return (MeshLayer("outline", p, f, WATER, n),)
+
+
+def slab_layer(li: LayerInputs) -> tuple:
+    """Every body extruded across the span, fragments in pieces (module docstring, ``slab``)."""
+    from .geometry.fragments import ragged_offsets, rotate_normals, transform_piece
+    from .geometry.slab import extrude_body, extrude_body_ragged, extrude_body_tapered, merge_meshes
+
+    pc, fprm, d, depth, seed = li.pieces, li.fragment_params, li.d, li.depth, li.cfg.seed
+    if not pc["bodies"]:
+        return ()
+    parts = []
+    rag = li.broken & ~pc["in_frag"] if fprm.ragged > 0 else None
+    for i, (ext, holes) in enumerate(pc["whole"]):
+        off = (ragged_offsets((ext, holes), li.pos[rag], li.data["id"][rag], d, depth, fprm, seed)
+               if rag is not None and rag.any() else None)
+        try:
+            if off is not None:
+                try:
+                    parts.append(extrude_body_ragged(ext, holes, depth, off))
+                    continue
+                except ValueError:
+                    pass      # a moved cap VTK cannot triangulate: the plain extrusion
+            parts.append(extrude_body(ext, holes, depth))
+        except ValueError as exc:
+            warnings.warn(f"water body {i} left out of the slab: {exc}", RuntimeWarning, stacklevel=3)
+    for (ext, holes), sp, tr, c in zip(pc["frags"], pc["spans"], pc["trans"], pc["centres"]):
+        for (zc, L), t in zip(sp, tr):
+            try:
+                p, fc, n = (extrude_body_tapered(ext, holes, L, end_scale=fprm.end_scale)
+                            if fprm.end_scale < 1 else extrude_body(ext, holes, L))
+            except ValueError:
+                continue      # a sliver VTK cannot triangulate
+            p = p + np.array([0.0, 0.0, zc])
+            p[:, :2] = transform_piece(p[:, :2], c, t, d)
+            parts.append((p, fc, rotate_normals(n, t[3])))
+    p, f, n = merge_meshes(parts)
+    return (MeshLayer("slab", p, f, WATER, n),) if len(f) else ()
+
+
+def surface_layer(li: LayerInputs) -> tuple:
+    """The water's surface reconstructed in 3D, the intact jet the model's sheet (module
+    docstring, ``surface``)."""
+    from .geometry import surface as gsurf
+
+    if not li.water.any():
+        return ()
+    shprm, ext = li.sheet if li.nappe is not None else (None, None)
+    if ext is not None:
+        li.note("surface", ext.note())
+    else:
+        li.note("surface", "particles only: no nappe.json" if li.nappe is None else "particles only: the sheet is off")
+    sp = li.spanned
+    sprm, d, seed = li.surface_params, li.d, li.cfg.seed
+    p, f, n = gsurf.reconstruct(sp["P"], d, sprm)
+    p, n = gsurf.churn_surface(p, f, n, sp["wpos"], sp["wvel"], d, sprm, seed)
+    if ext is not None:
+        from .geometry import sheet as gsheet
+
+        qp, qf, qn = gsheet.sheet_mesh(li.nappe, d, li.depth, ext, shprm, sprm, seed)
+        p, f, n = np.concatenate([p, qp]), np.concatenate([f, qf + len(p)]), np.concatenate([n, qn])
+    return (MeshLayer("surface", p, f, WATER, n),) if len(f) else ()
+
+
+def whitewater_layer(li: LayerInputs) -> tuple:
+    """The aerated water as a scattering medium (module docstring, ``whitewater``)."""
+    from .geometry import whitewater as gww
+    from .geometry.mist import density_grid
+
+    if not li.water.any():
+        return ()
+    sp, d = li.spanned, li.d
+    wp, wb = gww.whitewater_points(sp["P"], sp["c3"], d)
+    shprm, ext = li.sheet if li.nappe is not None else (None, None)
+    if ext is not None:
+        from .geometry import sheet as gsheet
+
+        qp, qb = gsheet.sheet_whitewater(li.nappe, d, li.depth, ext, shprm, li.surface_params, li.cfg.seed)
+        wp, wb = np.concatenate([wp, qp]), np.concatenate([wb, qb])
+    if not len(wp):
+        return ()
+    dens, origin, s = density_grid(wp, wb, spacing=li.cfg.grid_spacing, min_spacing=0.5 * d,
+                                   sigma=None if gww.KERNEL is None else gww.KERNEL * d)
+    return (VolumeLayer("whitewater", dens, origin, (s, s, s), WHITEWATER, points=wp, weights=wb,
+                        extinction=gww.extinction_cross_section()),)
+
+
+def beads_layer(li: LayerInputs) -> tuple:
+    """Spheres on the broken surface particles (module docstring, ``beads``)."""
+    from .geometry.beads import bead_centers
+    from .geometry.fragments import transform_piece
+
+    if not li.surface.any():
+        return ()
+    pc, cfg, d, depth = li.pieces, li.cfg, li.d, li.depth
+    ids = li.data["id"]
+    sel = li.surface if li.bead_params.rule == "all" else li.broken
+    main = sel & ~pc["in_frag"]
+    c = [bead_centers(li.pos[main], ids[main], d, depth, rows=cfg.bead_rows, seed=cfg.seed)]
+    for m, sp, tr, cen in zip(pc["members"], pc["spans"], pc["trans"], pc["centres"]):
+        s_idx = m[sel[m]]
+        for k, ((zc, L), t) in enumerate(zip(sp, tr)):
+            nb = max(1, int(round(cfg.bead_rows * L / depth)))
+            cc = bead_centers(li.pos[s_idx], ids[s_idx].astype(np.int64) * 64 + k, d, L, rows=nb,
+                              seed=cfg.seed) + np.array([0.0, 0.0, zc])
+            cc[:, :2] = transform_piece(cc[:, :2], cen, t, d)
+            c.append(cc)
+    c = np.concatenate(c)
+    return (SphereLayer("beads", c, 0.5 * d, WATER),) if len(c) else ()
+
+
+def _cloud_inputs(li: LayerInputs) -> dict:
+    """The mist's clouds: positions, ids, ages, weights, birth places, rows and the rows' water."""
+    clouds, pos, iso = li.clouds, li.pos, li.iso
+    if clouds is None:
+        return {"pos": pos[iso], "id": li.data["id"][iso], "age": li.data["iso_age"][iso], "w": None,
+                "birth": li.data["iso_pos"][iso] if "iso_pos" in li.data else None, "row": None, "water": None}
+    c_pos = np.asarray(clouds["pos"], dtype=np.float64).reshape(-1, 2)
+    ok = np.isfinite(c_pos).all(axis=1)
+    has_rows = clouds.get("row") is not None
+    return {"pos": c_pos[ok], "id": np.asarray(clouds["id"], dtype=np.int64).reshape(-1)[ok],
+            "age": np.asarray(clouds["age"], dtype=np.float64).reshape(-1)[ok],
+            "w": np.asarray(clouds["weight"], dtype=np.float64).reshape(-1)[ok],
+            "birth": np.asarray(clouds["birth"], dtype=np.float64).reshape(-1, 2)[ok],
+            "row": np.asarray(clouds["row"], dtype=np.int64).reshape(-1)[ok] if has_rows else None,
+            "water": clouds.get("water") if has_rows else None}
+
+
+def _keep_clouds(c: dict, keep: np.ndarray) -> None:
+    for k in ("pos", "id", "age", "w", "birth", "row"):
+        if c[k] is not None:
+            c[k] = c[k][keep]
+
+
+def mist_layer(li: LayerInputs) -> tuple:
+    """The SPS clouds of the isolated particles (module docstring, ``mist``)."""
+    cfg, d, water_pos = li.cfg, li.d, li.pos[li.water]
+    c = _cloud_inputs(li)
+    # the sheet is known only where the surface or the white water draws it
+    ext = li.sheet[1] if li.computed("sheet") and li.nappe is not None else None
+    if ext is not None and len(c["pos"]):
+        from .geometry import sheet as gsheet
+
+        # the clouds of particles isolated off the intact jet, or off the water flowing over the
+        # crest into it, are the resolution's breakup, not the water's: the model's spray is the
+        # sheet's white water (mistviz.geometry.sheet)
+        b = c["birth"]
+        where = c["pos"] if b is None else np.where(np.isfinite(b).all(axis=1)[:, None], b, c["pos"])
+        on_jet = gsheet.jet_mask(where, li.nappe, d, ext, li.sheet[0]) | gsheet.approach_mask(where, li.nappe)
+        if on_jet.any():
+            li.note("mist", f"{int(on_jet.sum())} of {len(c['pos'])} clouds, isolated off the intact jet, left out")
+            _keep_clouds(c, ~on_jet)
+    if not len(c["pos"]):
+        return ()
+    from .geometry import mist as gm
+
+    # mist is droplets in air: a cloud whose particle is now inside the water (gone under the
+    # pool's surface at the plunge point, back in a body of water) is not drawn; each row
+    # against the water of its own moment (stream_clouds)
+    pool_x = None if li.pool is None else (float(li.pool[:, 0].min()), float(li.pool[:, 0].max()))
+
+    def row_water(k):
+        return water_pos if c["water"] is None or c["water"][k] is None else c["water"][k]
+
+    wet = np.zeros(len(c["pos"]), dtype=bool)
+    if c["row"] is None:
+        wet = gm.under_water(c["pos"], water_pos, d, pool_x)
+    else:
+        for k in np.unique(c["row"]):
+            g = np.flatnonzero(c["row"] == k)
+            wet[g] = gm.under_water(c["pos"][g], row_water(k), d, pool_x)
+    if wet.any():
+        li.note("mist", f"{int(wet.sum())} of {len(c['pos'])} clouds, under the water, left out")
+        _keep_clouds(c, ~wet)
+    if not len(c["pos"]):
+        return ()
+    if li.mist is None and not cfg.mist_fallback:
+        warnings.warn("No mist file given: the mist layer is left out; write one with 'falling-water mist "
+                      "--out RUN --from-run RUN' (or ask for the Gaussian fallback, --mist-fallback).",
+                      UserWarning, stacklevel=3)
+        return ()
+    # one group of clouds per row of its own moment (stream_clouds), else one for all rows
+    if c["row"] is None:
+        groups = [(np.arange(len(c["pos"])), None, water_pos)]
+    else:
+        if np.any((c["row"] < 0) | (c["row"] >= cfg.mist_rows)):
+            raise UserError(f"The clouds name rows outside 0 to {cfg.mist_rows - 1}; build them with the "
+                            f"scene's mist_rows.")
+        groups = [(np.flatnonzero(c["row"] == k), k, row_water(k)) for k in np.unique(c["row"])]
+
+    def sub(key, g):
+        return None if c[key] is None else c[key][g]
+
+    parts = []
+    common = dict(depth=li.depth, rows=cfg.mist_rows, seed=cfg.seed, points_per_cloud=cfg.mist_points)
+    if li.mist is None:
+        warnings.warn("No mist file given: the mist of the isolated particles is the Gaussian "
+                      "fallback (mistviz.geometry.mist); give mist.npz for the SPS clouds.",
+                      UserWarning, stacklevel=3)
+        for g, k, _ in groups:
+            parts.append(gm.fallback_clouds(c["pos"][g], c["age"][g], c["id"][g], d=d, cloud_weight=sub("w", g),
+                                            row=None if k is None else np.full(len(g), k), **common))
+        d_m = gm.FALLBACK_D_M
+    else:
+        md = gm.load_mist(li.mist)
+        vx = li.data["vel"][li.water, 0].sum() if li.water.any() else 0.0
+        for g, k, wp in groups:
+            parts.append(gm.place_clouds(c["pos"][g], c["age"][g], c["id"][g], md, flow_sign=1.0 if vx >= 0 else -1.0,
+                                         water_pos=wp, extent=(d, d), birth_pos=sub("birth", g),
+                                         cloud_weight=sub("w", g), row=None if k is None else np.full(len(g), k),
+                                         **common)[:2])
+        d_m = md["d_m"]
+    pts = np.concatenate([p for p, _ in parts])
+    w = np.concatenate([x for _, x in parts])
+    if cfg.mist_fraction is not None:
+        # each row's cloud holds the droplets of one particle's volume d^3; the isolated
+        # particle stands for the water of d^2 x depth: its mist, over all rows, a
+        # mist_fraction of that, whatever the number of rows
+        w = w * (cfg.mist_fraction * cfg.depth_factor / cfg.mist_rows)
+    if not len(pts):
+        return ()
+    dens, origin, s = gm.density_grid(pts, w, spacing=cfg.grid_spacing, min_spacing=0.5 * d)
+    return (VolumeLayer("mist", dens, origin, (s, s, s), MIST, points=pts, weights=w,
+                        extinction=gm.extinction_cross_section(d_m)),)
+
+
+#: the builder of each layer of :data:`mistviz.scenegraph.LAYERS`, in the order they are built: a
+#: function of the :class:`LayerInputs` that returns the layer's MeshLayer, SphereLayer or
+#: VolumeLayer (none where it has nothing to draw)
+LAYER_BUILDERS = {"structure": structure_layer, "outline": outline_layer, "slab": slab_layer,
+                  "surface": surface_layer, "whitewater": whitewater_layer, "beads": beads_layer,
+                  "mist": mist_layer}
+assert tuple(LAYER_BUILDERS) == LAYERS
+
+
 def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=None, d: float | None = None,
                 clouds: dict | None = None, nappe=None, **options) -> Scene:
     """Build the scene of one snapshot (layers and defaults in the module docstring).
+
+    Each layer asked for is made by its builder of :data:`LAYER_BUILDERS` from the
+    snapshot's :class:`LayerInputs`; then the scene's box, the camera and the background.
 
     Parameters
     ----------
@@ -302,320 +739,35 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
 
     Returns
     -------
-    :class:`mistviz.scene.Scene`, lengths in metres, density in droplets/m^3.
+    :class:`mistviz.scenegraph.Scene`, lengths in metres, density in droplets/m^3.
     """
     cfg = (config or SceneConfig()).replace(**options) if options else (config or SceneConfig())
-    (layers, depth_factor, bead_rows, mist_rows, seed, grid_spacing, camera, mist_points, outline_params,
-     fragment_params, bead_params, view, aspect, background, structure_params) = (
-        cfg.layers, cfg.depth_factor, cfg.bead_rows, cfg.mist_rows, cfg.seed, cfg.grid_spacing, cfg.camera,
-        cfg.mist_points, cfg.outline_params, cfg.fragment_params, cfg.bead_params, cfg.view, cfg.aspect,
-        cfg.background, cfg.structure_params)
-    data = _load(snap, d=d)
-    d = float(data["d"])
-    depth = depth_factor * d
-    pos, kind, label = data["pos"], data["kind"], data["label"]
-    fluid = kind == FLUID
-    water = fluid & ((label == BULK) | (label == SURFACE))
-    surface = fluid & (label == SURFACE)
-    iso = fluid & (label == ISOLATED)
-
+    li = LayerInputs(_load(snap, d=d), cfg, mist=mist, walls=walls, clouds=clouds, nappe=nappe)
     meshes, spheres, volumes = [], [], []
-    notes: list[tuple[str, str]] = []
-    nappe_data = None
-    if nappe is not None and ("whitewater" in layers or "surface" in layers):
-        from sim.io import read_nappe_json
+    for name in cfg.layers:
+        for layer in LAYER_BUILDERS[name](li):
+            {MeshLayer: meshes, SphereLayer: spheres, VolumeLayer: volumes}[type(layer)].append(layer)
+    return _stage(li, meshes, spheres, volumes)
 
-        nappe_data = nappe if isinstance(nappe, dict) else read_nappe_json(nappe)
-    box = [pos[fluid] if fluid.any() else pos]
-    bodies, whole, frags, spans, members, trans, centres = [], [], [], [], [], [], []
-    broken = np.zeros(len(pos), dtype=bool)
-    in_frag = np.zeros(len(pos), dtype=bool)
-    if "outline" in layers or "slab" in layers or "beads" in layers:
-        from .geometry.beads import BeadParams, broken_surface
-        from .geometry.fragments import (FragmentParams, inside, piece_spans, piece_transforms,
-                                         split_fragments)
-        from .geometry.outline import body_area, fluid_outline
 
-        fprm = fragment_params or FragmentParams()
-        bprm = bead_params or BeadParams()
-        if "outline" in layers or "slab" in layers or fprm.rows > 0 or bprm.rule == "broken":
-            bodies = fluid_outline(pos[water], d, outline_params)
-        whole, frags = split_fragments(bodies, d, fprm)
-        w_idx = np.flatnonzero(water)
-        for b in frags:
-            m = w_idx[inside(b, pos[water])]
-            key = int(data["id"][m].min()) if len(m) else int(round(b[0][:, 0].mean() / d))
-            members.append(m)
-            in_frag[m] = True
-            spans.append(piece_spans(key, body_area(b), d, depth, fprm, seed))
-            trans.append(piece_transforms(key, fprm, seed))
-            centres.append(b[0].mean(axis=0))
-        if surface.any() and ("beads" in layers or ("slab" in layers and fprm.ragged > 0)):
-            s_idx = np.flatnonzero(surface)
-            broken[s_idx] = broken_surface(pos[s_idx], bodies, in_frag[s_idx], d, replace(bprm, rule="broken"),
-                                           isolated_pos=pos[iso], wall_pos=pos[kind != FLUID])
-    if bodies and "outline" in layers:
-        from .geometry.slab import outline_mesh
+def _stage(li: LayerInputs, meshes, spheres, volumes) -> Scene:
+    """The scene of the layers: its box (the water, its bodies, the volumes and the structure),
+    the camera of the view and the background."""
+    from .camera import scene_lights, view_camera
 
-        p, f, n = outline_mesh(bodies)
-        meshes.append(MeshLayer("outline", p, f, WATER, n))
-    if bodies and "slab" in layers:
-        from .geometry.fragments import ragged_offsets, rotate_normals, transform_piece
-        from .geometry.slab import extrude_body, extrude_body_ragged, extrude_body_tapered, merge_meshes
-
-        parts = []
-        rag = broken & ~in_frag
-        for i, (ext, holes) in enumerate(whole):
-            off = (ragged_offsets((ext, holes), pos[rag], data["id"][rag], d, depth, fprm, seed)
-                   if fprm.ragged > 0 and rag.any() else None)
-            try:
-                if off is not None:
-                    try:
-                        parts.append(extrude_body_ragged(ext, holes, depth, off))
-                        continue
-                    except ValueError:
-                        pass      # a moved cap VTK cannot triangulate: the plain extrusion
-                parts.append(extrude_body(ext, holes, depth))
-            except ValueError as exc:
-                warnings.warn(f"water body {i} left out of the slab: {exc}", RuntimeWarning, stacklevel=2)
-        for (ext, holes), sp, tr, c in zip(frags, spans, trans, centres):
-            for (zc, L), t in zip(sp, tr):
-                try:
-                    p, fc, n = (extrude_body_tapered(ext, holes, L, end_scale=fprm.end_scale)
-                                if fprm.end_scale < 1 else extrude_body(ext, holes, L))
-                except ValueError:
-                    continue      # a sliver VTK cannot triangulate
-                p = p + np.array([0.0, 0.0, zc])
-                p[:, :2] = transform_piece(p[:, :2], c, t, d)
-                parts.append((p, fc, rotate_normals(n, t[3])))
-        p, f, n = merge_meshes(parts)
-        if len(f):
-            meshes.append(MeshLayer("slab", p, f, WATER, n))
-    sheet_ext = None
-    if ("surface" in layers or "whitewater" in layers) and water.any():
-        from .geometry import surface as gsurf
-
-        sprm = cfg.surface_params or gsurf.SurfaceParams()
-        wpos, wvel, wid = pos[water], data["vel"][water], data["id"][water]
-        c_imp = None
-        if "whitewater" in layers:
-            from .geometry import whitewater as gww
-
-            # the air taken in where the jet plunges into the pool, from all the water's flow
-            # (the jet's particles, left to the sheet below, included)
-            c_imp = gww.impact_void_fraction(wpos, wvel, d, pool_outline(walls))
-        # the intact jet from the nappe model, down to its breakup length or its foot
-        # (mistviz.geometry.sheet); its particles are left to the sheet
-        shprm, shground = None, None
-        if nappe_data is not None:
-            from .geometry import sheet as gsheet
-            from .geometry import structure as gs_
-
-            shprm = cfg.sheet_params or gsheet.SheetParams()
-            if shprm.enabled:
-                shground = gs_.ground_level(gs_.load_walls(walls), [])
-                sheet_ext = gsheet.sheet_extent(nappe_data, d, shground, shprm)
-        if sheet_ext is not None:
-            keep = ~gsheet.jet_mask(wpos, nappe_data, d, sheet_ext, shprm)
-            # a small piece against the intact jet (within the surface kernel's reach, ``join``)
-            # is the jet's own water come loose at the resolution, as its mist clouds are: left
-            # to the sheet too, not drawn as a row of drops beside it
-            kpos = wpos[keep]
-            kpc = gsurf.pieces(kpos, d)
-            if len(kpc):
-                small = (np.bincount(kpc)[kpc] < sprm.max_fragment) & (kpc != 0)
-                off = gsurf.near_pieces(kpos, kpc, small, wpos[~keep], sprm.join * d)
-                keep[np.flatnonzero(keep)[off]] = False
-            wpos, wvel, wid = wpos[keep], wvel[keep], wid[keep]
-            c_imp = None if c_imp is None else c_imp[keep]
-            w_label = label[water][keep]
-            if "surface" in layers:
-                notes.append(("surface", sheet_ext.note()))
-        else:
-            w_label = label[water]
-            if "surface" in layers:
-                notes.append(("surface", "particles only: no nappe.json" if nappe_data is None
-                              else "particles only: the sheet is off"))
-        if "whitewater" in layers:
-            from .geometry import whitewater as gww
-
-            if nappe_data is not None:
-                # the jet's profiles end where it lands in the pool; the pool's air is the impact's
-                foot = sheet_ext
-                if foot is None:
-                    from .geometry import sheet as gsheet
-                    from .geometry import structure as gs_
-
-                    foot = gsheet.sheet_extent(nappe_data, d, gs_.ground_level(gs_.load_walls(walls), []),
-                                               cfg.sheet_params or gsheet.SheetParams())
-                c = gww.nappe_void_fraction(wpos, nappe_data, d,
-                                            s_end=None if foot is None else foot.s_foot)
-                notes.append(("whitewater", "void fraction from nappe.json"))
-            else:
-                c = gww.void_fraction(wvel, w_label == SURFACE, gsurf.fragment_mask(wpos, d, sprm), d,
-                                      sprm.turbulence())
-                notes.append(("whitewater", "void fraction estimated: no nappe.json"))
-            if np.any(c_imp > 0):
-                c = np.maximum(c, c_imp)
-                notes.append(("whitewater", f"the plunge point's air on {int(np.count_nonzero(c_imp > 1e-3))} "
-                                            f"pool particles"))
-            P, c3 = gsurf.span_particles(wpos, wvel, wid, d, depth, sprm, seed, values=c)
-        else:
-            P = gsurf.span_particles(wpos, wvel, wid, d, depth, sprm, seed)
-        if "surface" in layers:
-            p, f, n = gsurf.reconstruct(P, d, sprm)
-            p, n = gsurf.churn_surface(p, f, n, wpos, wvel, d, sprm, seed)
-            if sheet_ext is not None:
-                sp, sf, sn = gsheet.sheet_mesh(nappe_data, d, depth, sheet_ext, shprm, sprm, seed)
-                p, f, n = np.concatenate([p, sp]), np.concatenate([f, sf + len(p)]), np.concatenate([n, sn])
-            if len(f):
-                meshes.append(MeshLayer("surface", p, f, WATER, n))
-        if "whitewater" in layers:
-            from .geometry.mist import density_grid
-
-            wp, wb = gww.whitewater_points(P, c3, d)
-            if sheet_ext is not None:
-                sp, sb = gsheet.sheet_whitewater(nappe_data, d, depth, sheet_ext, shprm, sprm, seed)
-                wp, wb = np.concatenate([wp, sp]), np.concatenate([wb, sb])
-            if len(wp):
-                dens, origin, s = density_grid(wp, wb, spacing=grid_spacing, min_spacing=0.5 * d,
-                                               sigma=None if gww.KERNEL is None else gww.KERNEL * d)
-                volumes.append(VolumeLayer("whitewater", dens, origin, (s, s, s), WHITEWATER, points=wp,
-                                           weights=wb, extinction=gww.extinction_cross_section()))
-    for ext, _ in bodies:
-        box.append(ext)
-    if "beads" in layers and surface.any():
-        from .geometry.beads import bead_centers
-        from .geometry.fragments import transform_piece
-
-        sel = surface if bprm.rule == "all" else broken
-        main = sel & ~in_frag
-        c = [bead_centers(pos[main], data["id"][main], d, depth, rows=bead_rows, seed=seed)]
-        for m, sp, tr, cen in zip(members, spans, trans, centres):
-            s_idx = m[sel[m]]
-            for k, ((zc, L), t) in enumerate(zip(sp, tr)):
-                nb = max(1, int(round(bead_rows * L / depth)))
-                ids = data["id"][s_idx].astype(np.int64) * 64 + k
-                cc = bead_centers(pos[s_idx], ids, d, L, rows=nb, seed=seed) + np.array([0.0, 0.0, zc])
-                cc[:, :2] = transform_piece(cc[:, :2], cen, t, d)
-                c.append(cc)
-        c = np.concatenate(c)
-        if len(c):
-            spheres.append(SphereLayer("beads", c, 0.5 * d, WATER))
-    c_row, c_water = None, None
-    if clouds is not None:
-        c_pos = np.asarray(clouds["pos"], dtype=np.float64).reshape(-1, 2)
-        ok = np.isfinite(c_pos).all(axis=1)
-        c_pos = c_pos[ok]
-        c_id = np.asarray(clouds["id"], dtype=np.int64).reshape(-1)[ok]
-        c_age = np.asarray(clouds["age"], dtype=np.float64).reshape(-1)[ok]
-        c_w = np.asarray(clouds["weight"], dtype=np.float64).reshape(-1)[ok]
-        c_birth = np.asarray(clouds["birth"], dtype=np.float64).reshape(-1, 2)[ok]
-        if clouds.get("row") is not None:
-            c_row = np.asarray(clouds["row"], dtype=np.int64).reshape(-1)[ok]
-            c_water = clouds.get("water")
-    else:
-        c_pos, c_id = pos[iso], data["id"][iso]
-        c_age = data["iso_age"][iso]
-        c_w = None
-        c_birth = data["iso_pos"][iso] if "iso_pos" in data else None
-    if sheet_ext is not None and "mist" in layers and len(c_pos):
-        # the clouds of particles isolated off the intact jet, or off the water flowing over the
-        # crest into it, are the resolution's breakup, not the water's: the model's spray is the
-        # sheet's white water (mistviz.geometry.sheet)
-        where = c_pos if c_birth is None else np.where(np.isfinite(c_birth).all(axis=1)[:, None], c_birth, c_pos)
-        on_jet = gsheet.jet_mask(where, nappe_data, d, sheet_ext, shprm) | gsheet.approach_mask(where, nappe_data)
-        if on_jet.any():
-            notes.append(("mist", f"{int(on_jet.sum())} of {len(c_pos)} clouds, isolated off the intact jet, "
-                                  f"left out"))
-            k = ~on_jet
-            c_pos, c_id, c_age, c_birth = c_pos[k], c_id[k], c_age[k], None if c_birth is None else c_birth[k]
-            c_w = None if c_w is None else c_w[k]
-            c_row = None if c_row is None else c_row[k]
-    if "mist" in layers and len(c_pos):
-        # mist is droplets in air: a cloud whose particle is now inside the water (gone under the
-        # pool's surface at the plunge point, back in a body of water) is not drawn; each row
-        # against the water of its own moment (stream_clouds)
-        from .geometry.mist import under_water
-
-        pool = pool_outline(walls)
-        pool_x = None if pool is None else (float(pool[:, 0].min()), float(pool[:, 0].max()))
-        wet = np.zeros(len(c_pos), dtype=bool)
-        if c_row is None:
-            wet = under_water(c_pos, pos[water], d, pool_x)
-        else:
-            for k in np.unique(c_row):
-                g = np.flatnonzero(c_row == k)
-                wk = pos[water] if c_water is None or c_water[k] is None else c_water[k]
-                wet[g] = under_water(c_pos[g], wk, d, pool_x)
-        if wet.any():
-            notes.append(("mist", f"{int(wet.sum())} of {len(c_pos)} clouds, under the water, left out"))
-            k = ~wet
-            c_pos, c_id, c_age, c_birth = c_pos[k], c_id[k], c_age[k], None if c_birth is None else c_birth[k]
-            c_w = None if c_w is None else c_w[k]
-            c_row = None if c_row is None else c_row[k]
-    if "mist" in layers and len(c_pos) and mist is None and not cfg.mist_fallback:
-        warnings.warn("No mist file given: the mist layer is left out; write one with 'falling-water mist "
-                      "--out RUN --from-run RUN' (or ask for the Gaussian fallback, --mist-fallback).",
-                      UserWarning, stacklevel=2)
-    elif "mist" in layers and len(c_pos):
-        from .geometry import mist as gm
-
-        # one group of clouds per row of its own moment (stream_clouds), else one for all rows
-        if c_row is None:
-            groups = [(np.arange(len(c_pos)), None, pos[water])]
-        else:
-            if np.any((c_row < 0) | (c_row >= mist_rows)):
-                raise UserError(f"The clouds name rows outside 0 to {mist_rows - 1}; build them with the "
-                                f"scene's mist_rows.")
-            groups = [(np.flatnonzero(c_row == k), k,
-                       pos[water] if c_water is None or c_water[k] is None else c_water[k])
-                      for k in np.unique(c_row)]
-        parts = []
-        if mist is None:
-            warnings.warn("No mist file given: the mist of the isolated particles is the Gaussian "
-                          "fallback (mistviz.geometry.mist); give mist.npz for the SPS clouds.",
-                          UserWarning, stacklevel=2)
-            for g, k, _ in groups:
-                parts.append(gm.fallback_clouds(c_pos[g], c_age[g], c_id[g], d=d, depth=depth,
-                                                rows=mist_rows, seed=seed, points_per_cloud=mist_points,
-                                                cloud_weight=None if c_w is None else c_w[g],
-                                                row=None if k is None else np.full(len(g), k)))
-            d_m = gm.FALLBACK_D_M
-        else:
-            md = gm.load_mist(mist)
-            vx = data["vel"][water, 0].sum() if water.any() else 0.0
-            for g, k, wp in groups:
-                parts.append(gm.place_clouds(c_pos[g], c_age[g], c_id[g], md, depth=depth,
-                                             rows=mist_rows, seed=seed, points_per_cloud=mist_points,
-                                             flow_sign=1.0 if vx >= 0 else -1.0, water_pos=wp,
-                                             extent=(d, d), birth_pos=None if c_birth is None else c_birth[g],
-                                             cloud_weight=None if c_w is None else c_w[g],
-                                             row=None if k is None else np.full(len(g), k))[:2])
-            d_m = md["d_m"]
-        pts = np.concatenate([p for p, _ in parts])
-        w = np.concatenate([x for _, x in parts])
-        if cfg.mist_fraction is not None:
-            # each row's cloud holds the droplets of one particle's volume d^3; the isolated
-            # particle stands for the water of d^2 x depth: its mist, over all rows, a
-            # mist_fraction of that, whatever the number of rows
-            w = w * (cfg.mist_fraction * depth_factor / mist_rows)
-        if len(pts):
-            dens, origin, s = gm.density_grid(pts, w, spacing=grid_spacing, min_spacing=0.5 * d)
-            volumes.append(VolumeLayer("mist", dens, origin, (s, s, s), MIST, points=pts, weights=w,
-                                       extinction=gm.extinction_cross_section(d_m)))
-            box.append(pts[:, :2])
+    cfg, d, data, pos = li.cfg, li.d, li.data, li.pos
+    box = [pos[li.fluid] if li.fluid.any() else pos]
+    if li.computed("pieces"):
+        box += [ext for ext, _ in li.pieces["bodies"]]
+    box += [v.points[:, :2] for v in volumes if v.name == "mist"]
     xy = np.concatenate([np.asarray(b, float).reshape(-1, 2) for b in box])
-    lo = np.array([*(xy.min(axis=0) - d), -0.5 * depth])
-    hi = np.array([*(xy.max(axis=0) + d), 0.5 * depth])
+    lo = np.array([*(xy.min(axis=0) - d), -0.5 * li.depth])
+    hi = np.array([*(xy.max(axis=0) + d), 0.5 * li.depth])
     for v in volumes:
         b = v.bounds
         lo, hi = np.minimum(lo, b[0::2]), np.maximum(hi, b[1::2])
     fluid_lo, fluid_hi = lo.copy(), hi.copy()
-    s_layer, s_bodies, ground = _structure(data, walls, "structure" in layers, depth, d, pos[water],
-                                           structure_params, side_walls=camera is None and view == "eye")
-    if s_layer is not None:
-        meshes.insert(0, s_layer)
+    s_layer, s_bodies, ground = li.structure
     if ground is None:
         ground = float(pos[:, 1].min() - d)
     for ext, _ in s_bodies:
@@ -623,222 +775,14 @@ def build_scene(snap, config: SceneConfig | None = None, *, mist=None, walls=Non
     if s_layer is not None:
         z = np.abs(s_layer.points[:, 2]).max()
         lo[2], hi[2] = min(lo[2], -z), max(hi[2], z)
-    if camera is None:
-        pool = pool_outline(walls) if view in ("pool", "eye") else None
-        camera = view_camera(view, data, s_bodies, ground, fluid_lo, fluid_hi, lo, hi, aspect=aspect,
-                             pool=pool)
-    cam = camera
-    bg = _background(background, ground, d, lo, hi)
+    cam = cfg.camera
+    if cam is None:
+        cam = view_camera(cfg.view, data, s_bodies, ground, fluid_lo, fluid_hi, lo, hi, aspect=cfg.aspect,
+                          pool=li.pool if cfg.view in ("pool", "eye") else None)
     return Scene(camera=cam, meshes=tuple(meshes), spheres=tuple(spheres), volumes=tuple(volumes),
-                 lights=_lights(cam), background=bg, bounds=tuple(float(v) for v in np.ravel([lo, hi], "F")),
-                 d=d, t=float(data.get("t", 0.0)), layers=layers, notes=tuple(notes))
-
-
-#: the named views of :func:`view_camera`
-VIEWS = ("jet", "all", "pool", "eye")
-#: the eye view's camera height over the bank, as a share of the height of the falling water's
-#: top (the water over the crest) above it: a person's eye, 1.6 m, by a weir 4.8 m high, this
-#: scene's 0.6 m weir at a Froude scale of 1:8 (0.2 m); the lip of the weir is seen from below
-EYE_HEIGHT = 1.0 / 3.0
-#: the eye view stands this share of the fall (the falling water's top above the bank)
-#: downstream of the pool's end (its sill), on the bank
-EYE_BACK = 1.0
-#: the eye view stands this share of the slab's depth to the +z side of the channel's middle
-EYE_SIDE = 0.2
-#: backgrounds of :func:`build_scene`
-BACKGROUNDS = ("daylight", "checker")
-#: the jet view frames the fluid faster than this fraction of the JET_PERCENTILE-th percentile
-#: of the fluid speed (a high percentile: the nappe may be a few per cent of the water)
-JET_SPEED_FRACTION = 0.25
-JET_PERCENTILE = 99.0
-
-
-def _structure(data, walls, draw: bool, depth: float, d: float, water_xy, params, side_walls: bool = False):
-    """The structure layer (or None), its 2D bodies and the ground level (None: unknown)."""
-    from .geometry import structure as gs
-
-    wf = gs.load_walls(walls)
-    if wf is not None:
-        bodies = gs.wall_bodies(wf, float(data.get("t", 0.0)))
-    elif draw:
-        bodies = gs.particle_bodies(data["pos"], data["kind"], d)
-    else:
-        bodies = []
-    ground = gs.ground_level(wf, bodies)
-    if not draw or not bodies:
-        return None, bodies, ground
-    prm = params or gs.StructureParams()
-    if side_walls and prm.side_walls is None:
-        prm = replace(prm, side_walls=True)
-    solids = gs.structure_solids(bodies, depth, d, ground_y=ground, water_xy=water_xy, params=prm)
-    p, f, n = gs.structure_mesh(solids, crease=prm.crease)
-    if not len(f):
-        return None, bodies, ground
-    return MeshLayer("structure", p, f, CONCRETE, n, prisms=tuple(solids)), bodies, ground
-
-
-def pool_outline(walls) -> np.ndarray | None:
-    """(P, 2) points of the plunge pool's walls (those of ``walls.json`` named ``pool ...``),
-    or None when the walls name no pool."""
-    from .geometry import structure as gs
-
-    wf = gs.load_walls(walls)
-    if wf is None:
-        return None
-    pts = [w.polygon for w in wf["walls"] if w.name.startswith("pool")]
-    return np.concatenate(pts) if pts else None
-
-
-#: the pool view reaches this fraction of the pool's length above its walls (the nappe coming down)
-POOL_VIEW_RISE = 0.5
-
-
-def view_camera(view: str, data, bodies, ground_y, fluid_lo, fluid_hi, lo, hi, *,
-                aspect: float = 4.0 / 3.0, pool: np.ndarray | None = None) -> Camera:
-    """The camera of a named view (:data:`VIEWS`), from the default direction of
-    :func:`default_camera`.
-
-    ``jet``: the falling water from where it speeds up to where it lands: the
-    box of the fluid moving faster than ``JET_SPEED_FRACTION`` (1/4) of the
-    ``JET_PERCENTILE``-th (99th) percentile of the fluid speed (the nappe and
-    the water accelerating over the crest, not the slow water of the tank), with the structure inside
-    that box's x-range, down to the ground; the whole fluid when fewer than
-    ten particles are that fast (water at rest). ``all``: the fluid, the
-    structure and the ground. ``pool``: where the water lands: the box of the
-    plunge pool's walls (``pool``, from :func:`pool_outline`), up to
-    ``POOL_VIEW_RISE`` (0.5) of its length above them, where the nappe comes
-    down into it; the ``all`` view when the scene has no pool. ``eye``
-    (:func:`eye_camera`): a person on the bank at the plunge pool's end
-    (its sill; without a pool, half the fall beyond the falling water),
-    ``EYE_BACK`` (0.45) of the fall farther downstream, at eye height
-    (:func:`eye_height`: ``EYE_HEIGHT``, a third of the falling water's top
-    above the bank, 1.6 m by a 4.8 m weir) and ``EYE_SIDE`` (0.2) of the
-    span off the channel's middle, looking up the channel at the falling
-    water (the fast fluid's box from the bank up, across the span) with the
-    field of view that just holds it (:func:`fit_camera`); its structure
-    has side walls instead of the back wall (:mod:`mistviz.geometry.structure`).
-    """
-    if view not in VIEWS:
-        raise UserError(f"Unknown view {view!r}; choose from {', '.join(VIEWS)}.")
-    lo, hi = np.array(lo, float), np.array(hi, float)
-    if ground_y is not None:
-        lo[1] = min(lo[1], ground_y)
-    if view == "jet":
-        fluid = data["kind"] == FLUID
-        speed = np.hypot(*data["vel"][fluid].T) if fluid.any() else np.zeros(0)
-        top = np.percentile(speed, JET_PERCENTILE) if len(speed) else 0.0
-        fast = speed > JET_SPEED_FRACTION * top
-        if np.count_nonzero(fast) >= 10 and top > 0:
-            xy = data["pos"][fluid][fast]
-            jlo, jhi = xy.min(axis=0) - data["d"], xy.max(axis=0) + data["d"]
-            pts = [xy]
-            for ext, _ in bodies:
-                inx = (ext[:, 0] >= jlo[0]) & (ext[:, 0] <= jhi[0]) & (ext[:, 1] >= jlo[1] - 0.1 * (jhi[1] - jlo[1]))
-                pts.append(ext[inx])
-            xy = np.concatenate(pts)
-            jlo, jhi = xy.min(axis=0) - data["d"], xy.max(axis=0) + data["d"]
-            if ground_y is not None:
-                jlo[1] = min(jlo[1], ground_y)
-            lo = np.array([jlo[0], jlo[1], fluid_lo[2]])
-            hi = np.array([jhi[0], jhi[1], fluid_hi[2]])
-        else:
-            lo = np.array([fluid_lo[0], min(fluid_lo[1], lo[1]), fluid_lo[2]])
-            hi = np.array(fluid_hi)
-    elif view == "eye":
-        return eye_camera(data, bodies, ground_y, fluid_lo, fluid_hi, lo, aspect=aspect, pool=pool)
-    elif view == "pool" and pool is not None and len(pool):
-        plo, phi = pool.min(axis=0), pool.max(axis=0)
-        top = phi[1] + POOL_VIEW_RISE * (phi[0] - plo[0])
-        lo = np.array([plo[0] - data["d"], plo[1], fluid_lo[2]])
-        hi = np.array([phi[0] + data["d"], top, fluid_hi[2]])
-    return default_camera(lo, hi, aspect=aspect)
-
-
-def _jet_box(data):
-    """(lo, hi) 2D box of the fluid faster than ``JET_SPEED_FRACTION`` of the ``JET_PERCENTILE``-th
-    percentile of its speed (the falling water), or None when fewer than ten particles are."""
-    fluid = data["kind"] == FLUID
-    speed = np.hypot(*data["vel"][fluid].T) if fluid.any() else np.zeros(0)
-    top = np.percentile(speed, JET_PERCENTILE) if len(speed) else 0.0
-    fast = speed > JET_SPEED_FRACTION * top
-    if np.count_nonzero(fast) < 10 or not top > 0:
-        return None
-    xy = data["pos"][fluid][fast]
-    return xy.min(axis=0) - data["d"], xy.max(axis=0) + data["d"]
-
-
-def fit_camera(position, lo, hi, *, aspect: float, margin: float = 1.1, min_angle: float = 20.0,
-               max_angle: float = 75.0) -> Camera:
-    """A camera at ``position`` looking at the middle of the box ``lo..hi`` (3-vectors) with the
-    smallest vertical field of view (``min_angle`` to ``max_angle`` deg) that holds the box's corners
-    at ``aspect``, times ``margin``."""
-    P = np.asarray(position, float)
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    c = 0.5 * (lo + hi)
-    f = c - P
-    f /= np.linalg.norm(f)
-    r = np.cross(f, [0.0, 1.0, 0.0])
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]) - P
-    ahead = np.maximum(corners @ f, 1e-6)
-    tv = np.max(np.abs(corners @ u) / ahead)
-    th = np.max(np.abs(corners @ r) / ahead) / aspect
-    angle = 2.0 * np.degrees(np.arctan(margin * max(tv, th)))
-    return Camera(position=tuple(float(v) for v in P), focal_point=tuple(float(v) for v in c),
-                  view_up=(0.0, 1.0, 0.0), view_angle=float(np.clip(angle, min_angle, max_angle)))
-
-
-def fall_top(data, pool: np.ndarray | None = None) -> float:
-    """The falling water's top (m): the highest water within 2 d of the plunge pool's back (the
-    weir's face, where the nappe leaves the crest), else the top of the fast fluid
-    (:func:`_jet_box`), else of all the fluid."""
-    fluid = data["kind"] == FLUID
-    pos, d = data["pos"][fluid], float(data["d"])
-    if pool is not None and len(pool) and len(pos):
-        x_face = float(np.min(pool[:, 0]))
-        near = np.abs(pos[:, 0] - x_face) <= 2.0 * d
-        if near.any():
-            return float(pos[near, 1].max()) + 0.5 * d
-    jb = _jet_box(data)
-    if jb is not None:
-        return float(jb[1][1])
-    return float(pos[:, 1].max()) if len(pos) else float(data["pos"][:, 1].max())
-
-
-def eye_height(data, ground_y, pool: np.ndarray | None = None) -> tuple[float, float]:
-    """The bank's level and the eye view's camera height (m) above it: :data:`EYE_HEIGHT` of the
-    falling water's top (:func:`fall_top`) above the bank: the plunge pool's rim (its walls' top,
-    the sill's crest), else the ground (``ground_y``)."""
-    if pool is not None and len(pool):
-        bank = float(np.max(pool[:, 1]))
-    else:
-        bank = float(ground_y) if ground_y is not None else float(data["pos"][:, 1].min())
-    return bank, EYE_HEIGHT * max(fall_top(data, pool) - bank, float(data["d"]))
-
-
-def eye_camera(data, bodies, ground_y, fluid_lo, fluid_hi, lo, *, aspect: float,
-               pool: np.ndarray | None = None) -> Camera:
-    """The ``eye`` view: from the bank at the plunge pool's end, at eye height, up the channel at the
-    falling water (:func:`view_camera`)."""
-    d = float(data["d"])
-    bank, h_eye = eye_height(data, ground_y, pool)
-    top = fall_top(data, pool)
-    fall = max(top - bank, d)
-    jb = _jet_box(data)
-    if jb is None:
-        jlo, jhi = np.asarray(fluid_lo[:2], float), np.asarray(fluid_hi[:2], float)
-    else:
-        jlo, jhi = jb
-    has_pool = pool is not None and len(pool)
-    x_face = float(np.min(pool[:, 0])) if has_pool else float(jlo[0])
-    x_end = float(np.max(pool[:, 0])) if has_pool else float(jhi[0]) + 0.5 * fall
-    half = 0.5 * (float(fluid_hi[2]) - float(fluid_lo[2]))
-    position = (x_end + EYE_BACK * fall, bank + h_eye, EYE_SIDE * 2.0 * half)
-    # the fall: from the crest's lip down to the bank, from the face to where it lands
-    box_lo = np.array([x_face - 3.0 * d, bank, -half])
-    box_hi = np.array([max(min(float(jhi[0]), x_end - 0.1 * fall), x_face + 0.3 * fall), top + 3.0 * d, half])
-    return fit_camera(position, box_lo, box_hi, aspect=aspect)
+                 lights=scene_lights(cam), background=_background(cfg.background, ground, d, lo, hi),
+                 bounds=tuple(float(v) for v in np.ravel([lo, hi], "F")),
+                 d=d, t=float(data.get("t", 0.0)), layers=cfg.layers, notes=tuple(li.notes))
 
 
 def _background(name: str, ground_y: float, d: float, lo, hi) -> Background:
@@ -849,54 +793,7 @@ def _background(name: str, ground_y: float, d: float, lo, hi) -> Background:
     return Background(ground_y=ground_y, **DAYLIGHT)
 
 
-def load_camera(path) -> Camera:
-    """A camera from a TOML file of numbers.
 
-    Keys: ``position`` and ``focal_point`` ([x, y, z] in m, required),
-    ``view_up`` ([x, y, z], default [0, 1, 0]) and ``view_angle`` (vertical
-    field of view in degrees, 1 to 170, default 30). Anything else, a
-    missing key or a bad value is a :class:`UserError` naming it.
-    """
-    import tomllib
-
-    path = Path(path)
-    if not path.is_file():
-        raise UserError(f"Camera file '{path}' does not exist; check the path.")
-    try:
-        from sim.io import loads_toml
-
-        raw = loads_toml(path.read_text())
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise UserError(f"Camera file '{path}' is not valid TOML ({exc}); fix it.") from None
-    keys = ("position", "focal_point", "view_up", "view_angle")
-    unknown = [k for k in raw if k not in keys]
-    if unknown:
-        raise UserError(f"Camera file '{path}' has an unknown key '{unknown[0]}'; use {', '.join(keys)}.")
-
-    def vec(name, default=None):
-        if name not in raw:
-            if default is None:
-                raise UserError(f"Camera file '{path}' has no '{name}'; give it as [x, y, z] in metres.")
-            return default
-        v = raw[name]
-        if (not isinstance(v, list) or len(v) != 3
-                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
-                or not np.all(np.isfinite(v))):
-            raise UserError(f"Camera file '{path}': '{name}' must be three finite numbers [x, y, z].")
-        return tuple(float(x) for x in v)
-
-    angle = raw.get("view_angle", 30.0)
-    if not isinstance(angle, (int, float)) or isinstance(angle, bool) or not 1.0 <= float(angle) <= 170.0:
-        raise UserError(f"Camera file '{path}': 'view_angle' must be a number of degrees from 1 to 170.")
-    cam = Camera(position=vec("position"), focal_point=vec("focal_point"), view_up=vec("view_up", (0.0, 1.0, 0.0)),
-                 view_angle=float(angle))
-    from .backends.common import camera_frame
-
-    try:
-        camera_frame(cam)
-    except UserError as exc:
-        raise UserError(f"Camera file '{path}': {exc}") from None
-    return cam
 
 
 def _paper_look() -> SceneConfig:

@@ -16,13 +16,13 @@ Commands
     an interactive raster window (needs a display).
 
 ``--layers`` with no names draws the background only. ``--view`` picks a
-named framing (``mistviz.build.view_camera``: ``jet``, the default, the
+named framing (``mistviz.camera.view_camera``: ``jet``, the default, the
 falling water from the crest to where it lands; ``all``, the whole scene;
 ``pool``, the plunge pool where the nappe lands, ``all`` without one;
 ``eye``, from the bank at the pool's end at eye height up the channel,
 between side walls, at the falling water, the demo's);
 ``--camera`` reads the numbers of a camera from a TOML file
-(``mistviz.build.load_camera``: ``position``, ``focal_point``, ``view_up``,
+(``mistviz.camera.load_camera``: ``position``, ``focal_point``, ``view_up``,
 ``view_angle``). A movie keeps one camera for all its frames, that of the
 run's last frame. Errors a user can cause
 (missing run folder, frame out of range, unknown backend or layer, unwritable
@@ -40,8 +40,9 @@ from pathlib import Path
 from sim.errors import OneLineParser, UserError, run_command
 
 from .backends import BACKENDS as BACKEND_NAMES  # light: no OpenGL, no POV-Ray
-from .build import BACKGROUNDS, LOOKS, VIEWS
-from .scene import LAYERS
+from .build import BACKGROUNDS, LOOKS
+from .camera import VIEWS
+from .scenegraph import LAYERS
 
 QUALITY_NAMES = ("draft", "final")
 
@@ -197,7 +198,7 @@ def _options(args, mod) -> dict:
 def _camera_kw(args) -> dict:
     """The camera options: a camera file, or the named view at the image's aspect ratio
     (a movie takes the view's camera of its last frame for every frame: cmd_animate)."""
-    from .build import load_camera
+    from .camera import load_camera
 
     if args.camera is not None:
         if args.view is not None:

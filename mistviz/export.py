@@ -148,8 +148,6 @@ def export_run(run_dir, out, frames=None, *, progress: bool = False, **scene_kw)
     else:
         bad = [int(i) for i in frames if not -n <= int(i) < n]
         if bad:
-            from sim.errors import UserError
-
             raise UserError(f"Frame {bad[0]} is out of range: the run has frames 0 to {n - 1}.")
         frames = [int(i) % n for i in frames]      # -1: the last
     out = output_folder(out, "export folder")       # checked before any frame is built

@@ -157,7 +157,7 @@ def test_every_frame_of_a_movie_has_the_same_camera(run_dir, tmp_path, recorder,
 
 def test_the_union_box_holds_every_frame_and_a_given_camera_wins(run_dir):
     from mistviz.build import scene_for_run
-    from mistviz.scene import Camera
+    from mistviz.scenegraph import Camera
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -42,7 +42,7 @@ from mistviz.backends import render
 from mistviz.backends.common import project, read_png, srgb_to_linear
 from mistviz.geometry.mist import (density_grid, extinction_cross_section, load_mist, place_clouds,
                                    splat_widths)
-from mistviz.scene import MIST, Background, Camera, Light, Scene, VolumeLayer
+from mistviz.scenegraph import MIST, Background, Camera, Light, Scene, VolumeLayer
 
 from test_mistviz import synthetic_mist
 

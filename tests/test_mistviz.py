@@ -29,7 +29,7 @@ import pytest
 
 from mistviz.geometry.outline import body_area, fluid_outline, ring_area
 from mistviz.geometry.slab import mesh_topology, signed_volume, slab_mesh
-from mistviz.scene import LAYERS
+from mistviz.scenegraph import LAYERS
 
 #: the layers of the extruded slab's pipeline, which these tests build (the default
 #: look draws the reconstructed surface instead: tests/test_surface.py)

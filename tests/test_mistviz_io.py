@@ -138,7 +138,7 @@ def test_mistviz_reads_run_folders_only_through_sim_io():
     readers = re.compile(r"np\.load\(|np\.loadtxt\(|json\.loads?\(|tomllib\.loads?\(|loads_toml\(|loads_json\(|"
                          r"meshio\.read\(")
     names = re.compile(r"[\"'](run\.toml|log\.jsonl|breakup\.json|walls\.json|checkpoint\.npz)[\"']")
-    allowed = {("build.py", "loads_toml("),                 # --camera CAMERA.toml
+    allowed = {("camera.py", "loads_toml("),                # --camera CAMERA.toml
                ("animate.py", "json.loads("),               # the movie's frames manifest
                ("io.py", "np.loadtxt("),                    # another solver's CSV table
                ("geometry/mist.py", "np.load(")}            # a mist file without sim.mist
@@ -149,6 +149,6 @@ def test_mistviz_reads_run_folders_only_through_sim_io():
         found |= {(rel, m.group(0)) for m in readers.finditer(text)}
         named += [(rel, m.group(1)) for m in names.finditer(text)]   # a path built by hand
     assert found <= allowed, sorted(found - allowed)
-    assert found >= {("build.py", "loads_toml(")}         # the search does see a reader
+    assert found >= {("camera.py", "loads_toml(")}         # the search does see a reader
     assert named == [], named
     assert names.search('run_dir / "breakup.json"')          # ... would be seen

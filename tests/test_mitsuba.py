@@ -27,7 +27,7 @@ import importlib.util
 import numpy as np
 import pytest
 
-from mistviz.scene import MIST, Background, Camera, Scene, VolumeLayer
+from mistviz.scenegraph import MIST, Background, Camera, Scene, VolumeLayer
 
 #: the overlap of a backend's mist region with Mitsuba's, at least (measured: the raster 0.37,
 #: POV-Ray 0.41; the path tracer's noise at 32 samples frays its region's edge), and the ratio of
@@ -125,7 +125,7 @@ def test_the_mist_is_where_and_as_bright_as_the_path_tracer_draws_it(tmp_path):
 
     from mistviz.backends import render
     from mistviz.backends.common import read_png
-    from mistviz.scene import Light
+    from mistviz.scenegraph import Light
 
     from test_mist_render import mist_scene
 

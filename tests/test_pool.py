@@ -345,7 +345,8 @@ def test_eye_view_stands_on_the_bank_at_eye_height_and_sees_the_sheet():
     import warnings
 
     from mistviz.backends.common import project
-    from mistviz.build import EYE_HEIGHT, build_scene, eye_height
+    from mistviz.build import build_scene
+    from mistviz.camera import EYE_HEIGHT, eye_height
 
     data, walls, setup, nappe = plunging_pool_scene()
     w, h = 1280, 720
@@ -354,7 +355,7 @@ def test_eye_view_stands_on_the_bank_at_eye_height_and_sees_the_sheet():
         sc = build_scene(data, layers=("structure",), walls=walls, view="eye", aspect=w / h)
         jet = build_scene(data, layers=("structure",), walls=walls, view="jet", aspect=w / h)
     cam = sc.camera
-    from mistviz.build import pool_outline
+    from mistviz.geometry.structure import pool_outline
 
     bank, h_eye = eye_height(data, 0.0, pool_outline(walls))
     water = data["pos"][data["kind"] == FLUID]
@@ -388,7 +389,8 @@ def test_white_water_where_the_jet_plunges_and_none_far_from_it():
     away, zero without a pool; the whitewater layer draws it."""
     import warnings
 
-    from mistviz.build import build_scene, pool_outline
+    from mistviz.build import build_scene
+    from mistviz.geometry.structure import pool_outline
     from mistviz.geometry import whitewater as W
 
     data, walls, setup, nappe = plunging_pool_scene()

@@ -44,7 +44,7 @@ from mistviz.backends import get_backend, render
 from mistviz.backends.common import camera_frame, project, read_png, save_png
 from mistviz.backends.testscene import (BEAD_RADIUS, MIST_CENTER, MIST_SIGMA, SLAB_HI, SLAB_LO,
                                         background_only, fixed_scene)
-from mistviz.scene import Background, Material
+from mistviz.scenegraph import Background, Material
 from sim.errors import UserError
 
 HERE = Path(__file__).parent
@@ -322,7 +322,7 @@ def test_the_povray_mist_grid_is_cut_to_what_its_df3_keeps(tmp_path):
     crop that dropped a kept voxel or shifted the origin by a cell fails)."""
     from mistviz.backends.common import crop_volume
     from mistviz.backends.povray import read_df3, write_df3
-    from mistviz.scene import MIST, VolumeLayer
+    from mistviz.scenegraph import MIST, VolumeLayer
 
     rho = np.zeros((20, 30, 40))
     rho[5:9, 10:21, 7:33] = 1.0 + np.arange(26)[None, None, :]

@@ -22,7 +22,8 @@ import numpy as np
 import pytest
 
 from mistviz.backends.common import project
-from mistviz.build import build_scene, load_camera
+from mistviz.build import build_scene
+from mistviz.camera import load_camera
 from mistviz.geometry.structure import StructureParams
 from sim import io
 from sim.cases.base import assemble, lattice, tank_wall, tank_walls

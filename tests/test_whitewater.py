@@ -103,7 +103,7 @@ def test_the_lower_nappe_renders_whiter_than_the_upper_sheet():
     least 60."""
     pytest.importorskip("pyvista")
     from mistviz.backends.raster import render_array
-    from mistviz.scene import Camera
+    from mistviz.scenegraph import Camera
 
     pos = sheet(rows=2, top=0.0)
     fall = -pos[:, 1]

@@ -1,4 +1,4 @@
-"""Renderers of a :class:`mistviz.scene.Scene`, chosen by name and imported on first use.
+"""Renderers of a :class:`mistviz.scenegraph.Scene`, chosen by name and imported on first use.
 
 ``raster``  offscreen PyVista/VTK (OSMesa when installed): fast previews and
             animations; water is translucent, not refracting.
@@ -83,7 +83,7 @@ def render(scene, out_png: str | Path, backend: str = "raster", *, width: int = 
 
     Parameters
     ----------
-    scene : :class:`mistviz.scene.Scene`
+    scene : :class:`mistviz.scenegraph.Scene`
     out_png : output image; written to a temporary name and renamed, so a failed
         render leaves no half image (the POV-Ray backend also leaves its scene
         folder ``<stem>_pov/`` beside it).

@@ -8,7 +8,7 @@ the two backends must agree on so that their images can be compared.
 Symbols
 -------
 ``w, h``   image width and height (pixels)
-``fov``    vertical field of view (deg), :attr:`mistviz.scene.Camera.view_angle`
+``fov``    vertical field of view (deg), :attr:`mistviz.scenegraph.Camera.view_angle`
 ``f_px``   focal length in pixels, ``(h / 2) / tan(fov / 2)``
 """
 
@@ -22,7 +22,7 @@ import numpy as np
 from sim.errors import UserError
 from sim.io import atomic_path
 
-from ..scene import Camera, Scene, VolumeLayer
+from ..scenegraph import Camera, Scene, VolumeLayer
 
 QUALITIES = ("draft", "final")
 
@@ -336,7 +336,7 @@ def mist_radiance(scene: Scene, material, at, g: float | None = None) -> np.ndar
     slowly towards 0.88 for larger drops), modelled with the Henyey-Greenstein
     phase function of that ``g`` (Henyey and Greenstein 1941). Along a ray
     the radiance obeys ``dL/ds = -sigma_t L + j``, ``sigma_t = extinction *
-    density`` (:class:`mistviz.scene.VolumeLayer`), with the source
+    density`` (:class:`mistviz.scenegraph.VolumeLayer`), with the source
     ``j = sigma_t * albedo * (MIST_AMBIENT * color + color * sum_i E_i P(theta_i))``:
     single scattering of each light ``i`` of irradiance ``E_i`` (the light's
     colour times its intensity, in POV-Ray's units, in which an isotropic

@@ -1,6 +1,6 @@
 """Path-traced stills with Mitsuba 3: the physically based reference.
 
-The same backend-neutral :class:`~mistviz.scene.Scene` as the raster and
+The same backend-neutral :class:`~mistviz.scenegraph.Scene` as the raster and
 POV-Ray backends, drawn by a volumetric path tracer (Mitsuba's ``volpath``)
 that solves the light transport the other two approximate:
 
@@ -59,7 +59,7 @@ import numpy as np
 
 from sim.errors import UserError
 
-from ..scene import Background, MeshLayer, Scene, VolumeLayer
+from ..scenegraph import Background, MeshLayer, Scene, VolumeLayer
 from . import common as C
 
 INSTALL_HINT = ("Mitsuba 3 is not installed; install it with: pip install 'falling-water[mitsuba]' "

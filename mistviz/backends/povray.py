@@ -28,7 +28,7 @@ Mapping of the scene
   fade (``fade_power 1001``) attenuates by ``exp(-(1 - fade_color) * s /
   fade_distance)`` over a path ``s``, so ``fade_distance = 1 / max(a)`` and
   ``fade_color = 1 - a / max(a)`` give the absorption coefficient ``a`` (1/m)
-  of :attr:`mistviz.scene.Material.absorption`. The slab is a ``mesh2`` with
+  of :attr:`mistviz.scenegraph.Material.absorption`. The slab is a ``mesh2`` with
   its point normals; beads are spheres of the same material. In a scene
   with white water the water is ``hollow``: that medium (the bubbles the
   water carries) lies inside it, and POV-Ray leaves a container's medium out
@@ -93,7 +93,7 @@ import numpy as np
 
 from sim.errors import UserError
 
-from ..scene import Background, Material, MeshLayer, Scene, SphereLayer, VolumeLayer
+from ..scenegraph import Background, Material, MeshLayer, Scene, SphereLayer, VolumeLayer
 from . import common as C
 
 INSTALL_HINT = "POV-Ray is not installed; install it with: sudo apt-get install povray"

@@ -6,7 +6,7 @@ as :func:`mistviz.api.plotter`'s: importing PyVista's plotting module (and
 matplotlib with it) would be most of the cost of a draft. The interactive
 :func:`show` and that plotter are PyVista's, holding the same props.
 
-What it draws, from a :class:`mistviz.scene.Scene`:
+What it draws, from a :class:`mistviz.scenegraph.Scene`:
 
 - the sky as a screen gradient from ``sky_bottom`` to ``sky_top``, or with
   ``horizon`` a background texture of the rows of
@@ -63,7 +63,7 @@ import numpy as np
 
 from sim.errors import UserError
 
-from ..scene import Background, Material, Scene
+from ..scenegraph import Background, Material, Scene
 from . import common as C
 
 SUPERSAMPLE = {"draft": 1, "final": 2}

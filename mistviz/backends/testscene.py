@@ -1,6 +1,6 @@
 """A fixed synthetic scene for image checks and benchmarks.
 
-It is built straight from the dataclasses of :mod:`mistviz.scene`, without a
+It is built straight from the dataclasses of :mod:`mistviz.scenegraph`, without a
 simulation, so that the backends can be checked on their own: a box-shaped
 water slab (24 vertices, outward face normals) 40 particle diameters deep, a
 row of water beads along its top, a Gaussian blob of mist beside it, two
@@ -14,7 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..scene import (MIST, WATER, Background, Camera, Light, MeshLayer, Scene, SphereLayer,
+from ..scenegraph import (MIST, WATER, Background, Camera, Light, MeshLayer, Scene, SphereLayer,
                      VolumeLayer)
 
 D = 0.01                                 # particle diameter (m)

@@ -61,7 +61,7 @@ step) has no back wall: its own polygons reach across the slab.
 
 Side walls
 ----------
-With ``side_walls`` (the ``eye`` view's structure, :func:`mistviz.build.view_camera`) the
+With ``side_walls`` (the ``eye`` view's structure, :func:`mistviz.camera.view_camera`) the
 channel is closed on both sides instead: two walls across the span ends, their inner
 faces ``side_wall_inset`` d inside the slab's ends (``|z| = depth/2``, where the
 water's surface and the nappe's sheet end, so the sheet's span ends run into
@@ -148,6 +148,16 @@ def load_walls(walls) -> dict | None:
     if walls is None or isinstance(walls, dict):
         return walls
     return read_walls(Path(walls))
+
+
+def pool_outline(walls) -> np.ndarray | None:
+    """(P, 2) points of the plunge pool's walls (those of ``walls.json`` named ``pool ...``),
+    or None when the walls name no pool."""
+    wf = load_walls(walls)
+    if wf is None:
+        return None
+    pts = [w.polygon for w in wf["walls"] if w.name.startswith("pool")]
+    return np.concatenate(pts) if pts else None
 
 
 def wall_bodies(walls: dict, t: float = 0.0) -> list:

@@ -381,7 +381,7 @@ def impact_void_fraction(pos: np.ndarray, vel: np.ndarray, d: float, pool: np.nd
                          smooth: float = IMPACT_SMOOTH, rise: float = IMPACT_RISE) -> np.ndarray:
     """(N,) the void fraction of the water ``pos``/``vel`` (N, 2) where the jet plunges into the pool
     (module docstring, "Where the jet plunges"); ``pool``: (P, 2) points of the pool's walls
-    (:func:`mistviz.build.pool_outline`), None: no pool, all zero."""
+    (:func:`mistviz.geometry.structure.pool_outline`), None: no pool, all zero."""
     pos = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
     vel = np.asarray(vel, dtype=np.float64).reshape(-1, 2)
     out = np.zeros(len(pos))

@@ -1,4 +1,6 @@
-"""Backend-neutral scene: meshes, spheres, volumes, materials, camera, lights.
+"""The scene graph: meshes, spheres, volumes, materials, camera, lights.
+
+What :func:`mistviz.scene` (the API) returns and every backend draws.
 
 Coordinates (m): ``x`` horizontal as in the simulation, ``y`` up as in the
 simulation, ``z`` across the pseudo-3D slab (the slab spans
@@ -16,8 +18,6 @@ surface reconstructed in 3D, :mod:`mistviz.geometry.surface`), ``whitewater``
 
 from __future__ import annotations
 
-import sys
-import types
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -226,17 +226,3 @@ class Scene:
         return ", ".join(f"{n} ({'; '.join(notes[n])})" if n in notes else n
                          for n in self.layer_names()) or "background only"
 
-
-class _CallableModule(types.ModuleType):
-    """``mistviz.scene(run, ...)`` is the API function :func:`mistviz.api.scene`,
-    while ``mistviz.scene`` stays this module of dataclasses (a module's class
-    may be replaced to give it a ``__call__``; Python data model, "Customizing
-    module attribute access")."""
-
-    def __call__(self, *args, **kwargs):
-        from .api import scene
-
-        return scene(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
