@@ -63,6 +63,7 @@ import numpy as np
 
 from sim.errors import UserError
 
+from .backends.common import DEFAULT_HEIGHT, DEFAULT_WIDTH
 from .scenegraph import Background, Camera, Scene
 
 MANIFEST = "manifest.json"
@@ -344,7 +345,7 @@ def open_frames_folder(folder, options: dict) -> dict:
 
 
 def render_frames(run_dir, frames, folder, stage: Stage, *, backend: str = "raster",
-                  width: int = 1280, height: int = 720, quality: str = "draft",
+                  width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, quality: str = "draft",
                   options: dict | None = None, progress: bool = False,
                   scene_kw: dict | None = None, client=None) -> tuple[int, int]:
     """Render the frames missing from ``folder``; returns ``(rendered, kept)``.
@@ -443,8 +444,8 @@ def assemble(folder, frames, out_mp4, *, fps: float = 25.0) -> Path:
     return out
 
 
-def animate(run_dir, out_mp4, *, frames=None, backend: str = "raster", width: int = 1280,
-            height: int = 720, quality: str = "draft", fps: float = 25.0, reference=None,
+def animate(run_dir, out_mp4, *, frames=None, backend: str = "raster", width: int = DEFAULT_WIDTH,
+            height: int = DEFAULT_HEIGHT, quality: str = "draft", fps: float = 25.0, reference=None,
             options: dict | None = None, progress: bool = False, client=None, **scene_kw) -> dict:
     """A movie of ``frames`` of a run folder on one stage, resuming from its frames folder.
 
@@ -467,12 +468,12 @@ def animate(run_dir, out_mp4, *, frames=None, backend: str = "raster", width: in
     ``camera`` and ``wall_s``.
     """
     from .backends import require
-    from .backends.common import check_output, check_quality, check_size
+    from .backends.common import RenderSettings, check_output
 
     t0 = time.perf_counter()
     out = check_output(out_mp4, suffixes=(".mp4",))
-    check_quality(quality)
-    width, height = check_size(width, height)
+    s = RenderSettings(width, height, quality)
+    width, height = s.width, s.height
     if width % 2 or height % 2:
         raise UserError(f"A movie needs an even width and height, not {width}x{height}; "
                         f"change --width/--height.")

@@ -31,8 +31,8 @@ def scene(source, frame="last", *, look: str = "default", **options: Any):
     return build_scene(source, **kw)
 
 
-def render(source, frame="last", *, backend: str = "raster", out=None, width: int = 1280,
-           height: int = 720, quality: str = "draft", look: str = "default", timeout_s: float | None = None,
+def render(source, frame="last", *, backend: str = "raster", out=None, width: int | None = None,
+           height: int | None = None, quality: str = "draft", look: str = "default", timeout_s: float | None = None,
            **options: Any) -> np.ndarray:
     """Render one snapshot; returns the image as an (height, width, 3) uint8 array.
 
@@ -42,7 +42,8 @@ def render(source, frame="last", *, backend: str = "raster", out=None, width: in
     backend : "raster" (PyVista/VTK offscreen) or "povray".
     out : a ``.png`` path to write the image to as well (atomically; POV-Ray
         leaves its scene folder beside it); None writes nothing.
-    width, height, quality : image size (pixels) and "draft" or "final".
+    width, height, quality : image size (pixels; None: the default 1280 x 720) and "draft" or
+        "final" (:class:`mistviz.backends.common.RenderSettings`).
     look, options : scene options (module docstring); the camera's aspect
         ratio follows ``width / height`` unless ``aspect`` is given.
     timeout_s : POV-Ray's time limit (s).
@@ -50,28 +51,33 @@ def render(source, frame="last", *, backend: str = "raster", out=None, width: in
     import tempfile
 
     from .backends import get_backend
-    from .backends.common import check_output, check_quality, check_size, read_png
+    from .backends.common import check_output, read_png
 
-    check_quality(quality)
-    width, height = check_size(width, height)
-    options.setdefault("aspect", width / height)
+    s = _settings(width, height, quality)
+    options.setdefault("aspect", s.aspect)
     mod = get_backend(backend)
     if out is not None:
         check_output(out)
     sc = scene(source, frame, look=look, **options)
     if backend == "raster" and out is None:
-        return mod.render_array(sc, width, height, quality)
+        return mod.render_array(sc, s.width, s.height, s.quality)
     extra = {"timeout_s": timeout_s} if backend == "povray" else {}
     if out is not None:
-        mod.render(sc, out, width=width, height=height, quality=quality, **extra)
+        mod.render(sc, out, **s.kw(), **extra)
         return read_png(out)
     with tempfile.TemporaryDirectory(prefix="mistviz-") as tmp:
         png = Path(tmp) / "image.png"
-        mod.render(sc, png, width=width, height=height, quality=quality, **extra)
+        mod.render(sc, png, **s.kw(), **extra)
         return read_png(png)
 
 
-def plotter(source, frame="last", *, width: int = 1280, height: int = 720, quality: str = "draft",
+def _settings(width, height, quality):
+    from .backends.common import DEFAULT_HEIGHT, DEFAULT_WIDTH, RenderSettings
+
+    return RenderSettings(width or DEFAULT_WIDTH, height or DEFAULT_HEIGHT, quality)
+
+
+def plotter(source, frame="last", *, width: int | None = None, height: int | None = None, quality: str = "draft",
             off_screen: bool | None = None, look: str = "default", **options: Any):
     """A :class:`pyvista.Plotter` holding the scene, camera and lights of one snapshot.
 
@@ -80,13 +86,11 @@ def plotter(source, frame="last", *, width: int = 1280, height: int = 720, quali
     meshes, move the camera). ``off_screen`` defaults to pyvista's own setting.
     """
     from .backends import raster
-    from .backends.common import check_quality, check_size
 
-    check_quality(quality)
-    width, height = check_size(width, height)
-    options.setdefault("aspect", width / height)
+    s = _settings(width, height, quality)
+    options.setdefault("aspect", s.aspect)
     sc = scene(source, frame, look=look, **options)
     pv = raster._pv()
     if off_screen is None:
         off_screen = bool(pv.OFF_SCREEN)
-    return raster._build(pv, sc, width, height, off_screen=off_screen, quality=quality)
+    return raster._build(pv, sc, s.width, s.height, off_screen=off_screen, quality=s.quality)

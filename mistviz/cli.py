@@ -108,10 +108,12 @@ def _view_args(p: argparse.ArgumentParser) -> None:
                    help="daylight (sky and grass) or checker (checkered ground and backdrop)")
 
 
-def _image_args(p: argparse.ArgumentParser, width: int, height: int) -> None:
+def _image_args(p: argparse.ArgumentParser) -> None:
+    from .backends.common import DEFAULT_HEIGHT, DEFAULT_WIDTH
+
     p.add_argument("--backend", choices=BACKEND_NAMES, default="raster")
-    p.add_argument("--width", type=_size, default=width)
-    p.add_argument("--height", type=_size, default=height)
+    p.add_argument("--width", type=_size, default=DEFAULT_WIDTH)
+    p.add_argument("--height", type=_size, default=DEFAULT_HEIGHT)
     p.add_argument("--quality", choices=QUALITY_NAMES, default="draft")
     p.add_argument("--timeout", type=_positive, metavar="S",
                    help="POV-Ray: give up after S seconds a frame")
@@ -127,7 +129,7 @@ def parser() -> argparse.ArgumentParser:
     _view_args(r)
     r.add_argument("--frame", type=frame_arg, default="last", help="frame number or 'last'")
     r.add_argument("--out", type=Path, required=True, metavar="IMAGE.png")
-    _image_args(r, 1280, 720)
+    _image_args(r)
 
     a = sub.add_parser("animate", help="render every frame of a run folder into a movie")
     _scene_args(a)
@@ -140,7 +142,7 @@ def parser() -> argparse.ArgumentParser:
                         "falling-water[distributed])")
     a.add_argument("--scheduler", metavar="ADDRESS",
                    help="render the frames on the Dask cluster at ADDRESS (tcp://host:8786)")
-    _image_args(a, 1280, 720)
+    _image_args(a)
 
     e = sub.add_parser("export", help="write every frame's meshes (PLY, VTP), mist volume (VTI) and "
                                       "mist points, with one ParaView series (.pvd) per layer")
@@ -214,18 +216,17 @@ def _camera_kw(args) -> dict:
 
 def cmd_render(args) -> int:
     from .backends import kept_scene_folder, render, require
-    from .backends.common import check_output, check_quality
+    from .backends.common import RenderSettings, check_output
     from .build import scene_for_run
 
     t0 = time.perf_counter()
     run_dir = _check_run_dir(args.run_dir)
     out = check_output(args.out)
-    check_quality(args.quality)
+    settings = RenderSettings(args.width, args.height, args.quality)
     mod = require(args.backend)  # fail before the scene is built
     scene = scene_for_run(run_dir, frame=args.frame, **_scene_kw(args))
     t1 = time.perf_counter()
-    render(scene, out, args.backend, width=args.width, height=args.height, quality=args.quality,
-           **_options(args, mod))
+    render(scene, out, args.backend, **settings.kw(), **_options(args, mod))
     t2 = time.perf_counter()
     folder = kept_scene_folder(mod, out)
     extra = f", scene folder {folder}/" if folder is not None else ""
@@ -243,11 +244,11 @@ def cmd_animate(args) -> int:
 
     from .animate import animate
     from .backends import require
-    from .backends.common import check_output, check_quality
+    from .backends.common import RenderSettings, check_output
 
     run_dir = _check_run_dir(args.run_dir)
     check_output(args.out, suffixes=(".mp4",))
-    check_quality(args.quality)
+    RenderSettings(args.width, args.height, args.quality)
     if args.every < 1:
         raise UserError(f"--every {args.every} must be at least 1.")
     if args.width % 2 or args.height % 2:

@@ -77,8 +77,8 @@ def kept_scene_folder(mod: ModuleType, out_png: str | Path) -> Path | None:
     return mod.scene_folder(out_png) if mod.KEEPS_SCENE_FOLDER else None
 
 
-def render(scene, out_png: str | Path, backend: str = "raster", *, width: int = 1280,
-           height: int = 720, quality: str = "draft", **options) -> Path:
+def render(scene, out_png: str | Path, backend: str = "raster", *, width: int | None = None,
+           height: int | None = None, quality: str = "draft", **options) -> Path:
     """Render ``scene`` into the PNG ``out_png`` with the backend named ``backend``.
 
     Parameters
@@ -88,7 +88,8 @@ def render(scene, out_png: str | Path, backend: str = "raster", *, width: int = 
         render leaves no half image (the POV-Ray backend also leaves its scene
         folder ``<stem>_pov/`` beside it).
     backend : "raster" or "povray".
-    width, height : image size (pixels).
+    width, height : image size (pixels); None: :data:`mistviz.backends.common.DEFAULT_WIDTH` and
+        ``DEFAULT_HEIGHT``.
     quality : "draft" or "final" (see each backend's presets).
     options : backend options (POV-Ray: ``timeout_s``, ``progress``, ``threads``).
 
@@ -96,9 +97,9 @@ def render(scene, out_png: str | Path, backend: str = "raster", *, width: int = 
     -------
     Path of the image written.
     """
-    from .common import check_output, check_quality
+    from .common import DEFAULT_HEIGHT, DEFAULT_WIDTH, RenderSettings, check_output
 
     mod = get_backend(backend)
-    check_quality(quality)
+    settings = RenderSettings(width or DEFAULT_WIDTH, height or DEFAULT_HEIGHT, quality)
     check_output(out_png)
-    return mod.render(scene, out_png, width=width, height=height, quality=quality, **options)
+    return mod.render(scene, out_png, **settings.kw(), **options)

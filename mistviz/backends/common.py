@@ -17,6 +17,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from sim.errors import UserError
@@ -25,6 +27,8 @@ from sim.io import atomic_path
 from ..scenegraph import Camera, Scene, VolumeLayer
 
 QUALITIES = ("draft", "final")
+#: the one default image size (pixels) of the commands, the API and every backend
+DEFAULT_WIDTH, DEFAULT_HEIGHT = 1280, 720
 
 # Appearance the two backends share (display values in [0, 1]).
 GROUND_AMBIENT = 0.35   # the ground and backdrop: ambient + diffuse, no highlight
@@ -67,8 +71,33 @@ def grass_image(bg) -> np.ndarray:
     return noise_texture((bg.ground_color, bg.ground_color2), seed=1)
 
 
+@dataclass(frozen=True)
+class RenderSettings:
+    """The image a backend makes: its size (pixels) and quality (:data:`QUALITIES`), checked
+    when made: a bad value is a :class:`UserError` naming it, before any scene is built."""
+
+    width: int = DEFAULT_WIDTH
+    height: int = DEFAULT_HEIGHT
+    quality: str = "draft"
+
+    def __post_init__(self):
+        check_quality(self.quality)
+        w, h = check_size(self.width, self.height)
+        object.__setattr__(self, "width", w)
+        object.__setattr__(self, "height", h)
+
+    @property
+    def aspect(self) -> float:
+        """Width over height, the aspect ratio the scene's default camera frames for."""
+        return self.width / self.height
+
+    def kw(self) -> dict:
+        """``width``, ``height`` and ``quality`` as the keywords of a backend's ``render``."""
+        return {"width": self.width, "height": self.height, "quality": self.quality}
+
+
 def check_quality(quality: str) -> str:
-    if quality not in QUALITIES:
+    if not isinstance(quality, str) or quality not in QUALITIES:
         raise UserError(f"Unknown quality '{quality}'; choose one of {', '.join(QUALITIES)}.")
     return quality
 

@@ -344,7 +344,7 @@ def scene_dict(scene: Scene, width: int, height: int, quality: str = "draft", sp
     return d
 
 
-def render(scene: Scene, out_png: str | Path, *, width: int = 640, height: int = 480,
+def render(scene: Scene, out_png: str | Path, *, width: int = C.DEFAULT_WIDTH, height: int = C.DEFAULT_HEIGHT,
            quality: str = "draft", progress: bool = False, spp: int | None = None, seed: int = 0) -> Path:
     """Path-trace ``scene`` into ``out_png`` (written by a temporary name and renamed).
 
@@ -352,8 +352,9 @@ def render(scene: Scene, out_png: str | Path, *, width: int = 640, height: int =
     random sequence (the error-against-time study of the backends uses
     both: a reference of another seed is independent of the image it
     scores)."""
+    s_ = C.RenderSettings(width, height, quality)
+    width, height = s_.width, s_.height
     out = C.check_output(out_png)
-    width, height = C.check_size(width, height)
     variant()
     import mitsuba as mi
 

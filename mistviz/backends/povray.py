@@ -597,14 +597,14 @@ def ini_text(width: int, height: int, q: Quality) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_scene(scene: Scene, folder: str | Path, *, width: int = 640, height: int = 480,
+def write_scene(scene: Scene, folder: str | Path, *, width: int = C.DEFAULT_WIDTH, height: int = C.DEFAULT_HEIGHT,
                 quality: str = "draft", settings: Quality | None = None) -> Path:
     """Write ``scene.pov``, ``mist.df3`` (when a mist is drawn) and ``scene.ini`` into
     ``folder``; returns the path of ``scene.ini``. ``settings`` overrides the preset."""
     from sim.io import write_text_atomic
 
-    C.check_quality(quality)
-    width, height = C.check_size(width, height)
+    s_ = C.RenderSettings(width, height, quality)
+    width, height = s_.width, s_.height
     from sim.io import output_folder
 
     folder = output_folder(folder, "scene folder")
@@ -804,7 +804,7 @@ def run_povray(folder: str | Path, output_name: str = "image.png", *, timeout_s:
     return {"wall_s": wall, "log": log}
 
 
-def render(scene: Scene, out_png: str | Path, *, width: int = 640, height: int = 480,
+def render(scene: Scene, out_png: str | Path, *, width: int = C.DEFAULT_WIDTH, height: int = C.DEFAULT_HEIGHT,
            quality: str = "draft", timeout_s: float | None = None, progress: bool = False,
            settings: Quality | None = None, threads: int | None = None) -> Path:
     """Write the scene folder beside ``out_png`` and ray-trace it into ``out_png``.
@@ -817,6 +817,7 @@ def render(scene: Scene, out_png: str | Path, *, width: int = 640, height: int =
     leaves no half image, and the folder is removed on every way out (one
     left by a killed process is removed by the next render beside it).
     """
+    C.RenderSettings(width, height, quality)
     out = C.check_output(out_png)
     povray_executable()
     folder = scene_folder(out)

@@ -541,11 +541,11 @@ def _read_window(rw, width: int, height: int) -> np.ndarray:
     return np.ascontiguousarray(img.reshape(height, width, -1)[::-1, :, :3])
 
 
-def render_array(scene: Scene, width: int = 640, height: int = 480,
+def render_array(scene: Scene, width: int = C.DEFAULT_WIDTH, height: int = C.DEFAULT_HEIGHT,
                  quality: str = "draft") -> np.ndarray:
     """Render ``scene`` offscreen; returns an (height, width, 3) uint8 image."""
-    C.check_quality(quality)
-    width, height = C.check_size(width, height)
+    s_ = C.RenderSettings(width, height, quality)
+    width, height = s_.width, s_.height
     s = SUPERSAMPLE[quality]
     rw, _ = _window(scene, width * s, height * s, quality)
     try:
@@ -559,14 +559,14 @@ def render_array(scene: Scene, width: int = 640, height: int = 480,
     return img
 
 
-def render(scene: Scene, out_png: str | Path, *, width: int = 640, height: int = 480,
+def render(scene: Scene, out_png: str | Path, *, width: int = C.DEFAULT_WIDTH, height: int = C.DEFAULT_HEIGHT,
            quality: str = "draft", **_ignored) -> Path:
     """Render ``scene`` to the PNG ``out_png`` (written atomically); returns its path."""
     out = C.check_output(out_png)
     return C.save_png(render_array(scene, width, height, quality), out)
 
 
-def show(scene: Scene, *, width: int = 1024, height: int = 768) -> None:
+def show(scene: Scene, *, width: int = C.DEFAULT_WIDTH, height: int = C.DEFAULT_HEIGHT) -> None:
     """Open an interactive window on ``scene`` (needs a display)."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise UserError("No display is available for an interactive preview; render to a PNG "
