@@ -86,26 +86,17 @@ class Stage:
 
 def run_frames(run_dir) -> list[Path]:
     """The snapshot files of a run folder; :class:`UserError` when there are none."""
-    from sim.io import list_frames
+    from sim.io import RunFolder
 
-    run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise UserError(f"Run folder '{run_dir}' does not exist; check the path.")
-    files = list_frames(run_dir)
-    if not files:
-        raise UserError(f"Run folder '{run_dir}' holds no frames; run the simulation first.")
-    return files
+    return RunFolder(run_dir).require_frames()
 
 
 def _frame_list(run_dir, frames) -> list[int]:
-    n = len(run_frames(run_dir))
-    frames = list(range(n)) if frames is None else [int(i) for i in frames]
-    if not frames:
+    from sim.io import RunFolder
+
+    if frames is not None and not len(frames):
         raise UserError("The movie has no frames; choose at least one frame.")
-    bad = [i for i in frames if not 0 <= i < n]
-    if bad:
-        raise UserError(f"Frame {bad[0]} is out of range: the run has frames 0 to {n - 1}.")
-    return frames
+    return RunFolder(run_dir).indices(None if frames is None else [int(i) for i in frames], negative=False)
 
 
 def frame_times(run_dir) -> np.ndarray:

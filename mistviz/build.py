@@ -856,37 +856,14 @@ def scene_for_run(run_dir, frame="last", **kw) -> Scene:
         ``run_dir/mist.npz``, ``walls`` to ``run_dir/walls.json`` and
         ``nappe`` to ``run_dir/nappe.json`` when those files exist.
     """
-    from sim.io import list_frames
+    from sim.io import MIST_FILE, NAPPE_FILE, WALLS_FILE, RunFolder
 
-    run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise UserError(f"Run folder '{run_dir}' does not exist; check the path.")
-    frames = list_frames(run_dir)
-    if not frames:
-        raise UserError(f"Run folder '{run_dir}' holds no frames; run the simulation first.")
-    if frame == "last":
-        i = len(frames) - 1
-    else:
-        try:
-            i = int(frame)
-        except (TypeError, ValueError):
-            raise UserError(f"Frame {frame!r} is not 'last' or a frame number.") from None
-        if not -len(frames) <= i < len(frames):
-            raise UserError(f"Frame {i} is out of range: the run has frames 0 to {len(frames) - 1}.")
-        i %= len(frames)
-    if "mist" not in kw:
-        m = run_dir / "mist.npz"
-        kw["mist"] = m if m.is_file() else None
-    if "nappe" not in kw:
-        from sim.io import NAPPE_FILE
-
-        n = run_dir / NAPPE_FILE
-        kw["nappe"] = n if n.is_file() else None
-    if "walls" not in kw:
-        from sim.io import WALLS_FILE
-
-        w = run_dir / WALLS_FILE
-        kw["walls"] = w if w.is_file() else None
+    run = RunFolder(run_dir)
+    frames = run.require_frames()
+    i = run.index(frame)
+    for key, name in (("mist", MIST_FILE), ("nappe", NAPPE_FILE), ("walls", WALLS_FILE)):
+        if key not in kw:
+            kw[key] = run.file(name)
     if "clouds" not in kw:
         cfg = kw.get("config") or SceneConfig()
         opts = {k: v for k, v in kw.items() if k in {f.name for f in dataclasses.fields(SceneConfig)}}

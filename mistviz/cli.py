@@ -160,14 +160,10 @@ def parser() -> argparse.ArgumentParser:
 
 
 def _check_run_dir(run_dir: str) -> Path:
-    from sim.io import list_frames
+    from sim.io import RunFolder
 
     path = Path(run_dir)
-    if not path.is_dir():
-        raise UserError(f"Run folder '{path}' does not exist; run the simulation first "
-                        f"(falling-water run CASE --out {path}).")
-    if not list_frames(path):
-        raise UserError(f"Run folder '{path}' holds no frames; run the simulation first.")
+    RunFolder(path, missing=f"run the simulation first (falling-water run CASE --out {path})").require_frames()
     return path
 
 

@@ -36,7 +36,6 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.errors import UserError
 from sim.io import atomic_path
 
 
@@ -137,19 +136,12 @@ def export_run(run_dir, out, frames=None, *, progress: bool = False, **scene_kw)
     Returns the ParaView series written, by name (``{"surface": out/surface.pvd, ...}``; the
     default look's water is ``surface.ply`` / ``surface.vtp``, the paper look's ``slab.*``).
     """
-    from sim.io import list_frames, output_folder, write_pvd
+    from sim.io import RunFolder, output_folder, write_pvd
 
     from .build import scene_for_run
 
     out = Path(out)
-    n = len(list_frames(run_dir))
-    if frames is None:
-        frames = list(range(n))
-    else:
-        bad = [int(i) for i in frames if not -n <= int(i) < n]
-        if bad:
-            raise UserError(f"Frame {bad[0]} is out of range: the run has frames 0 to {n - 1}.")
-        frames = [int(i) % n for i in frames]      # -1: the last
+    frames = RunFolder(run_dir).indices(None if frames is None else [int(i) for i in frames])   # -1: the last
     out = output_folder(out, "export folder")       # checked before any frame is built
     for i in frames:
         f = out / f"frame_{i:05d}"

@@ -42,6 +42,9 @@ Run folder layout (file, what it holds, writer / reader)
 ``mist.npz``         the SPS mist clouds; :func:`sim.mist.io.write_mist` /
                      :func:`sim.mist.io.read_mist`
 
+A reader takes a run folder as a :class:`RunFolder`: its frames, one of them
+by number or ``"last"``, and each file above through its reader.
+
 Snapshot format (``format_version = 1``), keys of the ``.npz``
 ----------------------------------------------------------------
 =============  ==========  =======  ===========================================
@@ -1013,6 +1016,65 @@ class RunWriter:
         return npz
 
 
+def open_run(out: str | Path, params: dict[str, Any], *, case: str, config_hash: str, resume: bool,
+             t_end: float, vtu: bool = True) -> tuple[RunWriter, ParticleState | None, list[dict[str, Any]]]:
+    """The writer of the run folder ``out`` (made ready by :func:`prepare_run_dir`), and where a
+    resume continues: ``(writer, state, log)``, ``state`` None for a new run.
+
+    A resume of a run killed before its first checkpoint starts over (its frames and log are
+    removed: they are this run's own). Otherwise everything is checked before anything is changed
+    (:func:`read_checkpoint` against the configuration and the log, the kept frames whole, the
+    geometry file unchanged since the run began, ``t_end`` not before the time reached); then the
+    frames past the checkpoint and stray temporaries are removed, and ``log`` holds the rows of the
+    frames kept.
+    """
+    out = Path(out)
+    ck = out / CHECKPOINT_FILE
+    if resume and not ck.is_file():
+        resume = False      # killed before its first checkpoint: start over, the same run
+        for f in list_frames(out):
+            f.unlink()
+            f.with_suffix(".vtu").unlink(missing_ok=True)
+        for name in ("series.pvd", "log.jsonl"):
+            (out / name).unlink(missing_ok=True)
+    if not resume:
+        clean_temporaries(out)
+        return RunWriter(out, params, vtu=vtu), None, []
+    # check everything before changing anything
+    run = RunFolder(out)
+    log = run.log()
+    state, next_frame = read_checkpoint(ck, case=case, config_hash=config_hash, n_frames=len(run),
+                                        frame_times=[r.get("t") for r in log])
+    kept_times = frame_times(run.frames[:next_frame])    # the frames kept must be whole
+    _check_resumable(run, params, state.t, t_end)
+    if len(log) < next_frame:
+        raise UserError(f"'{out}/log.jsonl' has {len(log)} rows for the {next_frame} frames the "
+                        f"checkpoint continues from, so it is damaged; start a new run in an empty folder.")
+    clean_temporaries(out)
+    for f in run.frames[next_frame:]:
+        f.unlink()
+    for f in out.glob("frame_*.vtu"):        # also a VTU whose frame was never written
+        if f.stem[6:].isdigit() and int(f.stem[6:]) >= next_frame:
+            f.unlink()
+    return RunWriter(out, params, vtu=vtu, start_index=next_frame, kept_times=kept_times), state, log[:next_frame]
+
+
+def _check_resumable(run: "RunFolder", params: dict, t: float, t_end: float) -> None:
+    """Refuse a resume that would not continue the run as it was: the geometry file edited
+    since the run began (its sha256 in ``run.toml``; the new particles would break the mass
+    balance), or a ``t_end`` before the time the run has reached (the summary and run.toml
+    would then describe a run that never stopped there)."""
+    prev = run.params()
+    key = "info_geometry_sha256"
+    if prev.get(key) and params.get(key) and prev[key] != params[key]:
+        raise UserError(f"The geometry file {params.get('info_geometry', '')} has changed since the run in "
+                        f"'{run.path}' began (sha256 {str(prev[key])[:12]}... then, {str(params[key])[:12]}... "
+                        f"now); resume with the file as it was, or start a new run in another folder.")
+    if t_end < t - 1e-12 * max(1.0, t):
+        raise UserError(f"The run in '{run.path}' has reached t = {t:.6g} s, past t_end = {t_end:g} s; give "
+                        f"--set t_end above {t:.6g} to continue it, or leave it as it is.")
+
+
 def _jsonable(row: dict[str, Any]) -> dict[str, Any]:
     out = {}
     for k, v in row.items():
@@ -1188,3 +1250,114 @@ def read_walls(path: str | Path) -> dict[str, Any]:
 
     return {"format_version": version, "ground_y": level("ground_y"), "outflow_y": level("outflow_y"),
             "walls": walls}
+
+
+class RunFolder:
+    """One run folder as its readers see it: its frames in order, a frame by number or
+    ``"last"``, and the files beside them, each read by this module's one reader of its format.
+
+    ``RunFolder(path)`` refuses a path that is not a folder (:class:`UserError`; ``missing``
+    says what to do instead of "check the path"). The frames are listed once, when first
+    asked for. Writing is :class:`RunWriter`'s (with :func:`prepare_run_dir`); a run folder
+    has one owner of each of its files.
+    """
+
+    def __init__(self, path: str | Path, *, missing: str = "check the path"):
+        self.path = Path(path)
+        if not self.path.is_dir():
+            raise UserError(f"Run folder '{self.path}' does not exist; {missing}.")
+
+    def __repr__(self) -> str:
+        return f"RunFolder({str(self.path)!r})"
+
+    @property
+    def frames(self) -> list[Path]:
+        """The snapshot files in frame order (:func:`list_frames`); none is an empty list."""
+        if "_frames" not in self.__dict__:
+            self._frames = list_frames(self.path)
+        return self._frames
+
+    def require_frames(self) -> list[Path]:
+        """:attr:`frames`, or the one sentence that the folder holds none."""
+        if not self.frames:
+            raise UserError(f"Run folder '{self.path}' holds no frames; run the simulation first.")
+        return self.frames
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def index(self, frame: int | str = "last") -> int:
+        """The frame number of ``frame``: ``"last"`` or a number (a negative one counts from the
+        end), refused in one sentence when the run has no such frame."""
+        n = len(self.require_frames())
+        if frame == "last":
+            return n - 1
+        try:
+            i = int(frame)
+        except (TypeError, ValueError):
+            raise UserError(f"Frame {frame!r} is not 'last' or a frame number.") from None
+        if not -n <= i < n:
+            raise UserError(f"Frame {i} is out of range: the run has frames 0 to {n - 1}.")
+        return i % n
+
+    def indices(self, frames=None, *, negative: bool = True) -> list[int]:
+        """The frame numbers of ``frames`` (None: every frame), each checked as :meth:`index`
+        checks one; ``negative=False`` refuses numbers below 0."""
+        n = len(self.require_frames())
+        if frames is None:
+            return list(range(n))
+        out = []
+        for f in frames:
+            if not negative and f != "last" and isinstance(f, (int, np.integer)) and f < 0:
+                raise UserError(f"Frame {int(f)} is out of range: the run has frames 0 to {n - 1}.")
+            out.append(self.index(f))
+        return out
+
+    def frame(self, frame: int | str = "last") -> Path:
+        """The snapshot file of ``frame`` (:meth:`index`)."""
+        return self.frames[self.index(frame)]
+
+    def read(self, frame: int | str = "last", fields: tuple[str, ...] | None = None) -> dict[str, Any]:
+        """The snapshot of ``frame`` (:func:`read_snapshot`)."""
+        return read_snapshot(self.frame(frame), fields)
+
+    def times(self, *, check: bool = True) -> list[float]:
+        """The time of every frame (:func:`frame_times`)."""
+        return frame_times(self.frames, check=check)
+
+    def file(self, name: str) -> Path | None:
+        """``path / name`` where that file exists, else None (``name``: :data:`WALLS_FILE`,
+        :data:`NAPPE_FILE`, :data:`BREAKUP_FILE`, :data:`MIST_FILE`, ...)."""
+        p = self.path / name
+        return p if p.is_file() else None
+
+    def params(self, *, missing_ok: bool = True) -> dict[str, Any]:
+        """``run.toml`` (:func:`read_run_toml`; empty where missing with ``missing_ok``)."""
+        return read_run_toml(self.path, missing_ok=missing_ok)
+
+    def log(self) -> list[dict[str, Any]]:
+        """The rows of ``log.jsonl`` (:func:`read_log`)."""
+        return read_log(self.path)
+
+    def walls(self) -> dict[str, Any] | None:
+        """``walls.json`` (:func:`read_walls`), None where the run wrote none."""
+        p = self.file(WALLS_FILE)
+        return None if p is None else read_walls(p)
+
+    def nappe(self) -> dict[str, Any] | None:
+        """``nappe.json`` (:func:`read_nappe_json`), None where missing."""
+        p = self.file(NAPPE_FILE)
+        return None if p is None else read_nappe_json(p)
+
+    def breakup(self, **kw) -> dict[str, Any] | None:
+        """``breakup.json`` (:func:`read_breakup_json`), None where missing."""
+        p = self.file(BREAKUP_FILE)
+        return None if p is None else read_breakup_json(p, **kw)
+
+    def finished(self) -> bool:
+        """Whether the run reached its end (:func:`run_finished`)."""
+        return run_finished(self.path)
+
+
+#: the mist clouds' file of a run folder (:mod:`sim.mist.io`'s format)
+MIST_FILE = "mist.npz"

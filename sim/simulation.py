@@ -19,7 +19,6 @@ particles outside the case's ``domain`` are removed and counted.
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import sys
@@ -36,7 +35,6 @@ from .config import load_toml, parse_sets, build_config
 from .errors import DivergenceError, Interrupted, UserError
 from .state import FLUID, ParticleState
 
-CHECKPOINT = "checkpoint.npz"
 
 
 def step_toward(h: float, remaining: float) -> float:
@@ -194,40 +192,12 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
                   **{f"info_{k}": v for k, v in setup.info.items()
                                                      if isinstance(v, (int, float, str, bool))}}
         chash = io.config_hash(cfg.to_dict())
-        ck = out / CHECKPOINT
-        if resume and not ck.is_file():
-            resume = False      # killed before its first checkpoint: start over, the same run
-            for f in io.list_frames(out):
-                f.unlink()
-                f.with_suffix(".vtu").unlink(missing_ok=True)
-            for name in ("series.pvd", "log.jsonl"):
-                (out / name).unlink(missing_ok=True)
-
-        if resume:
-            # check everything before changing anything
-            log = io.read_log(out)
-            n_frames = len(io.list_frames(out))
-            state, next_frame = io.read_checkpoint(ck, case=case, config_hash=chash,
-                                                   n_frames=n_frames, frame_times=[r.get("t") for r in log])
-            kept_times = io.frame_times(io.list_frames(out)[:next_frame])    # the frames kept must be whole
-            _check_resumable(out, params, state.t, cfg.t_end)
-            if len(log) < next_frame:
-                raise UserError(f"'{out}/log.jsonl' has {len(log)} rows for the {next_frame} frames the "
-                                f"checkpoint continues from, so it is damaged; start a new run in an empty folder.")
-            io.clean_temporaries(out)
-            for f in io.list_frames(out)[next_frame:]:
-                f.unlink()
-            for f in out.glob("frame_*.vtu"):        # also a VTU whose frame was never written
-                if f.stem[6:].isdigit() and int(f.stem[6:]) >= next_frame:
-                    f.unlink()
-            writer = io.RunWriter(out, params, vtu=vtu, start_index=next_frame, kept_times=kept_times)
-            if setup.history is not None:
-                setup.history(log[:next_frame])
-        else:
-            io.clean_temporaries(out)
-            state = setup.state
-            writer = io.RunWriter(out, params, vtu=vtu)
-            next_frame = 0
+        writer, resumed, log = io.open_run(out, params, case=case, config_hash=chash, resume=resume,
+                                           t_end=cfg.t_end, vtu=vtu)
+        resume = resumed is not None
+        state = resumed if resume else setup.state
+        if resume and setup.history is not None:
+            setup.history(log)
         if setup.walls and not (resume and (out / io.WALLS_FILE).is_file()):
             io.write_walls(out / io.WALLS_FILE, setup.walls, outflow_y=setup.domain[2])
 
@@ -257,7 +227,7 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
             nonlocal frames
             frames += 1
             output.submit(_write_frame_and_checkpoint, writer, state.copy(), log_row(dt_last),
-                          out / CHECKPOINT, frames, case, chash)
+                          out / io.CHECKPOINT_FILE, frames, case, chash)
 
         if not resume:
             write_output(0.0)
@@ -333,23 +303,6 @@ def run(case: str, cfg, *, out: str | Path, resume: bool = False, progress: bool
         if finalize is not None and state.t >= t_end - 1e-12 * max(1.0, t_end):
             summary.notes = finalize(out, cfg, summary) or ""
         return summary
-
-
-def _check_resumable(out: Path, params: dict, t: float, t_end: float) -> None:
-    """Refuse a resume that would not continue the run as it was: the geometry file edited
-    since the run began (its sha256 in ``run.toml``; the new particles would break the mass
-    balance), or a ``t_end`` before the time the run has reached (the summary and run.toml
-    would then describe a run that never stopped there)."""
-    toml = out / "run.toml"
-    prev = load_toml(toml) if toml.is_file() else {}
-    key = "info_geometry_sha256"
-    if prev.get(key) and params.get(key) and prev[key] != params[key]:
-        raise UserError(f"The geometry file {params.get('info_geometry', '')} has changed since the run in "
-                        f"'{out}' began (sha256 {str(prev[key])[:12]}... then, {str(params[key])[:12]}... "
-                        f"now); resume with the file as it was, or start a new run in another folder.")
-    if t_end < t - 1e-12 * max(1.0, t):
-        raise UserError(f"The run in '{out}' has reached t = {t:.6g} s, past t_end = {t_end:g} s; give "
-                        f"--set t_end above {t:.6g} to continue it, or leave it as it is.")
 
 
 def _write_frame_and_checkpoint(writer: io.RunWriter, state: ParticleState, row: dict, checkpoint: Path,
@@ -462,10 +415,9 @@ def run_case_cli(args) -> int:
     out = Path(args.out)
     base = None
     if args.resume:
-        toml = out / "run.toml"
-        if not toml.is_file():
+        if not (out / io.RUN_TOML).is_file():
             raise UserError(f"'{out}' holds no run to resume (no run.toml); start a new run without --resume.")
-        prev = load_toml(toml)
+        prev = io.read_run_toml(out)
         if prev.get("case") != args.case:
             raise UserError(f"'{out}' holds a run of case '{prev.get('case')}', not '{args.case}'.")
         base = {k: v for k, v in prev.items() if k in mod.Config.names()}

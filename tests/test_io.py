@@ -161,3 +161,36 @@ def test_readers_of_run_toml_and_breakup_json_refuse_bad_files(tmp_path):
     (tmp_path / "breakup.json").write_text(json.dumps({"U_s": 1, "theta": 60, "x_fws": 0.1, "t_window": [1]}))
     got = io.read_breakup_json(tmp_path, numbers=("U_s", "theta", "x_fws"))
     assert got == {"U_s": 1.0, "theta": 60.0, "x_fws": 0.1}
+
+
+def test_run_folder_reads_frames_by_number_and_its_files(tmp_path):
+    """RunFolder: the frames in order, one by number, "last" or from the end, each refusal one
+    sentence, and the files beside them through their readers (None where missing)."""
+    with pytest.raises(UserError, match="does not exist; check the path"):
+        io.RunFolder(tmp_path / "nothing")
+    with pytest.raises(UserError, match="does not exist; run it first"):
+        io.RunFolder(tmp_path / "nothing", missing="run it first")
+    run = io.RunFolder(tmp_path)
+    with pytest.raises(UserError, match="holds no frames"):
+        run.index("last")
+    s = _state()
+    w = io.RunWriter(tmp_path, {"case": "x", "d": 0.01, "t_end": 0.2})
+    for k in range(3):
+        s.t = 0.1 * k
+        w.write(s, {})
+    run = io.RunFolder(tmp_path)
+    assert len(run) == 3 and run.frame("last").name == "frame_00002.npz"
+    assert [run.index(f) for f in ("last", 0, -1, -3, "1")] == [2, 0, 2, 0, 1]
+    assert run.indices() == [0, 1, 2] and run.indices([-1, 0]) == [2, 0]
+    for bad, msg in ((3, "Frame 3 is out of range: the run has frames 0 to 2"), (-4, "Frame -4 is out"),
+                     ("first", "is not 'last' or a frame number")):
+        with pytest.raises(UserError, match=msg):
+            run.index(bad)
+    with pytest.raises(UserError, match="Frame -1 is out of range"):
+        run.indices([-1], negative=False)
+    assert run.read(1)["t"] == pytest.approx(0.1)
+    assert run.times() == pytest.approx([0.0, 0.1, 0.2])
+    assert run.params()["d"] == 0.01 and len(run.log()) == 3
+    assert run.walls() is None and run.nappe() is None and run.breakup() is None
+    assert run.file(io.WALLS_FILE) is None and run.file(io.RUN_TOML) == tmp_path / io.RUN_TOML
+    assert not run.finished()       # no checkpoint written
