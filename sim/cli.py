@@ -123,9 +123,60 @@ def _sweep(args) -> int:
     return 0
 
 
+def run_case_cli(args) -> int:
+    """``falling-water run CASE --out DIR ...``"""
+    from pathlib import Path
+
+    from . import io
+    from .cases import get_case
+    from .errors import Interrupted
+    from .simulation import resolve_case_config, run
+
+    mod = get_case(args.case)
+    if not str(args.out).strip():
+        raise UserError("--out is empty; name the run folder, for example --out runs/fw.")
+    out = Path(args.out)
+    base = None
+    if args.resume:
+        if not (out / io.RUN_TOML).is_file():
+            raise UserError(f"'{out}' holds no run to resume (no run.toml); start a new run without --resume.")
+        prev = io.read_run_toml(out)
+        if prev.get("case") != args.case:
+            raise UserError(f"'{out}' holds a run of case '{prev.get('case')}', not '{args.case}'.")
+        base = {k: v for k, v in prev.items() if k in mod.Config.names()}
+    cfg = resolve_case_config(mod, args.config, args.set, base=base)
+    if args.resume:
+        old = resolve_case_config(mod, base=base).to_dict()
+        for k, v in cfg.to_dict().items():
+            if k not in io.RESUMABLE and old[k] != v:
+                raise UserError(f"--resume continues the run as it was, so only {', '.join(io.RESUMABLE)} "
+                                f"may change; '{k}' was {old[k]!r} in '{out}', not {v!r}: start a new "
+                                f"run in another folder to change it.")
+    def warm_up():
+        from .warmup import MESSAGE, compile_kernels, kernels_cold
+
+        if kernels_cold():      # compile first, on tiny problems, so the bar's time left is the run's
+            print(MESSAGE, file=sys.stderr, flush=True)
+            compile_kernels()
+
+    try:
+        summary = run(args.case, cfg, out=out, resume=args.resume, progress=not args.quiet, before_start=warm_up)
+    except OSError as exc:
+        what = exc.strerror or str(exc)
+        raise UserError(f"Writing the run failed ({what}{': ' + str(exc.filename) if exc.filename else ''}); "
+                        f"the frames before it are whole: free space or fix the folder, then continue "
+                        f"with --resume.") from None
+    except Interrupted as exc:
+        print(f"stopped at t = {exc.t:.6g} s by signal {exc.signum}; continue from the last "
+              f"checkpoint (t = {exc.t_resume:.6g} s) with: falling-water run {args.case} --out {out} --resume",
+              file=sys.stderr)
+        return 128 + exc.signum
+    print(summary)
+    return 0
+
+
 def _dispatch(args) -> int:
     if args.command == "run":
-        from .simulation import run_case_cli
         if args.geometry is not None:
             if args.case != "scene":
                 raise UserError(f"--geometry is for the 'scene' case, not '{args.case}'; run "

@@ -29,6 +29,7 @@ import numpy as np
 import pytest
 
 from sim.cases import falling_water as fw
+from sim.polyline import face_layers, inside_polygon, segment_distance
 from sim.simulation import resolve_case_config
 from sim.state import DUMMY, FLUID, WALL
 
@@ -99,8 +100,8 @@ def test_crest_polyline_follows_the_wes_curves(d):
     crest = face[(face[:, 1] > ya - fw.wes_depth(geo.x_end, H) - 1e-12)
                  & (face[:, 0] >= geo.x_u - 1e-12) & (face[:, 0] <= geo.x_end + 1e-12)]
     pts = _dense(crest, d / 20)
-    dev_poly = fw._segment_distance(pts, curve).max()
-    dev_curve = fw._segment_distance(curve, crest).max()
+    dev_poly = segment_distance(pts, curve).max()
+    dev_curve = segment_distance(curve, crest).max()
     print(f"d = {d}: crest vertices {len(crest)}, max deviation {dev_poly / d:.4f} d / {dev_curve / d:.4f} d")
     assert dev_poly < d / 10 and dev_curve < d / 10
     # the chords are the straight wall segments: no longer than seg_len d
@@ -120,19 +121,19 @@ def test_wall_layers_leave_no_gap(which, request):
     dist, _ = cKDTree(wall).query(face)
     print(f"{which}: largest distance from the crest face to a wall particle {dist.max() / d:.3f} d")
     assert dist.max() < 0.8 * d
-    layers = fw.face_layers(geo.face, d, cfg.n_wall + cfg.n_dummy)
+    layers = face_layers(geo.face, d, cfg.n_wall + cfg.n_dummy)
     for k, lay in enumerate(layers):
         gaps = np.hypot(*np.diff(lay, axis=0).T)
         assert gaps.max() < 1.2 * d and gaps.min() > 0.8 * d, (k, gaps.min() / d, gaps.max() / d)
-        off = fw._segment_distance(lay, geo.face)
+        off = segment_distance(lay, geo.face)
         assert np.abs(off - (k + 0.5) * d).max() < 0.05 * d
     solid = st.pos[st.kind != FLUID]
     dd, _ = cKDTree(solid).query(solid, k=2)
     assert dd[:, 1].min() > 0.5 * d
     # fluid starts outside the weir and at least d/2 from its face
     fl = st.pos[st.kind == FLUID]
-    assert fw._segment_distance(fl, geo.face).min() >= 0.5 * d * (1 - 1e-6)
-    assert not fw._inside_polygon(fl, fw.solid_polygon(geo, d, 4)).any()
+    assert segment_distance(fl, geo.face).min() >= 0.5 * d * (1 - 1e-6)
+    assert not inside_polygon(fl, fw.solid_polygon(geo, d, 4)).any()
 
 
 def test_paper_particle_counts(paper):

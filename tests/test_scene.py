@@ -249,17 +249,17 @@ def test_preview_draws_the_set_up_and_the_walls_reach_the_structure_layer(tmp_pa
     walls = io.read_walls(tmp_path / "walls.json")["walls"]
     assert [w.name for w in walls] == ["tank wall", "floor", "ledge and basin"]
     assert walls[1].velocity == (0.0, pytest.approx(0.1))          # the piston rises at q / width
-    from sim.cases.falling_water import _inside_polygon
+    from sim.polyline import inside_polygon
     st = setup.state
     solid = st.kind != 0
     inside = np.zeros(st.N, bool)
     for w in walls:
-        inside |= _inside_polygon(st.pos, np.asarray(w.polygon))
+        inside |= inside_polygon(st.pos, np.asarray(w.polygon))
     assert inside[solid].mean() > 0.97 and not inside[~solid].any()
 
 
 def test_a_closed_wall_is_a_solid_the_water_goes_round(tmp_path):
-    from sim.cases.falling_water import _inside_polygon
+    from sim.polyline import inside_polygon
 
     rock = ('[[wall]]\nname = "rock"\nclosed = true\nsolid = "left"\n'
             'face = [[0.2, 0.1], [0.3, 0.1], [0.3, 0.16], [0.2, 0.16]]\n\n'
@@ -268,8 +268,8 @@ def test_a_closed_wall_is_a_solid_the_water_goes_round(tmp_path):
     st = sc_mod.build(_cfg(g)).state
     square = np.array([[0.2, 0.1], [0.3, 0.1], [0.3, 0.16], [0.2, 0.16]])
     fluid, solid = st.kind == 0, st.kind != 0
-    assert not _inside_polygon(st.pos[fluid], square).any()           # no water inside the rock
-    inner = _inside_polygon(st.pos, square) & solid                   # its layers lie inside it
+    assert not inside_polygon(st.pos[fluid], square).any()           # no water inside the rock
+    inner = inside_polygon(st.pos, square) & solid                   # its layers lie inside it
     assert inner.sum() >= 0.8 * 0.1 * 0.06 / 0.01 ** 2                # its layers fill the 10 x 6 d rock
     # the water is filled round the rock: at its sides and on top
     near = fluid & (np.abs(st.pos[:, 1] - 0.13) < 0.01)

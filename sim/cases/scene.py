@@ -47,7 +47,7 @@ Walls. ``layout = "lattice"`` fills the block behind a straight, axis-aligned
 face on the lattice (a tank wall, a floor, a piston), ``layers`` puts the
 wall particles in layers at normal offsets ``(k + 1/2) d`` behind any
 polyline (a curved crest, steps, a slope: the layout of the falling-water
-crest, :func:`sim.cases.falling_water.face_layers`, reused here), and
+crest, :func:`sim.polyline.face_layers`, reused here), and
 ``auto`` chooses ``lattice`` for a polyline of horizontal and vertical
 segments with its corners on one lattice of spacing ``d`` (a U-shaped tank,
 steps: the water's own lattice, the inside corners filled) and ``layers``
@@ -99,6 +99,7 @@ import numpy as np
 
 from ..config import SolverConfig, param
 from ..errors import UserError
+from ..polyline import face_layers, inside_polygon, miter_offset, segment_distance
 from ..state import DUMMY, FLUID, WALL
 from .base import CaseSetup, assemble, lattice, spend_particles
 
@@ -406,7 +407,7 @@ def _lattice_polyline(face: np.ndarray, d: float, nl: int, n_wall: int):
     and, where the face turns away from the solid (the inside corners of a tank), the ``nl`` by ``nl``
     square behind the corner, each particle once, its layer its lattice distance to the face (the
     largest of its two offsets in a corner square). The same particles as a tank of straight lattice
-    walls: the distance-level layers of :func:`sim.cases.falling_water.face_layers` put a U's wall
+    walls: the distance-level layers of :func:`sim.polyline.face_layers` put a U's wall
     particles at spacings that drift off the water's lattice, and a tank of them did not stay at rest
     (12-29 mm/s within 3 s at d = 1 cm)."""
     face = np.asarray(face, dtype=np.float64)
@@ -464,7 +465,6 @@ def _lattice_block(face: np.ndarray, d: float, nl: int, n_wall: int):
 
 def wall_particles(w: WallSpec, d: float, n_wall: int, n_dummy: int):
     """(pos, kind) of one wall's particles (module docstring: layouts)."""
-    from .falling_water import face_layers
 
     nl = n_wall + n_dummy
     face = _oriented(w)
@@ -483,14 +483,13 @@ def wall_particles(w: WallSpec, d: float, n_wall: int, n_dummy: int):
 def solid_polygon(w: WallSpec, d: float, nl: int) -> np.ndarray:
     """The wall's solid body: its ``polygon``, the inside of a closed face, or the band of
     its layers (the face and its offset ``nl d`` into the solid)."""
-    from .falling_water import _miter_offset
 
     if w.polygon is not None:
         return w.polygon
     if w.closed:
         return w.face[:-1] if np.allclose(w.face[0], w.face[-1]) else w.face
     face = _oriented(w)
-    return np.vstack([face, _miter_offset(face, nl * d)[::-1]])
+    return np.vstack([face, miter_offset(face, nl * d)[::-1]])
 
 
 def _self_crossing(pts: np.ndarray, closed: bool) -> bool:
@@ -563,7 +562,6 @@ def _inside_box(pts, box, margin=0.0) -> bool:
 
 def check_scene(sc: Scene, cfg) -> None:
     """Every check of the module docstring, each a one-sentence :class:`UserError`."""
-    from .falling_water import _inside_polygon
 
     d = cfg.d
     nl = cfg.n_wall + cfg.n_dummy
@@ -602,7 +600,7 @@ def check_scene(sc: Scene, cfg) -> None:
             if w.closed:          # an obstacle in the water (a rock, a pier): the water is left out round it
                 continue
             solid = solid_polygon(w, d, nl)
-            inside = _inside_polygon(cand, solid) if len(cand) else np.zeros(0, bool)
+            inside = inside_polygon(cand, solid) if len(cand) else np.zeros(0, bool)
             if inside.any():
                 raise UserError(f"Fluid region '{name}' overlaps wall '{w.name}' ({int(inside.sum())} lattice "
                                 f"points inside its solid); keep the water on the face's open side.")
@@ -706,7 +704,6 @@ def _body_on_the_open_side(w: WallSpec, d: float) -> bool:
     """Whether a wall's ``polygon`` lies on the open side of its face: points half a particle
     off the middle of each segment, on the side ``solid`` names and on the other, fall outside
     and inside it (by the majority)."""
-    from .falling_water import _inside_polygon
 
     face = _oriented(w)                            # solid on the right
     mid = 0.5 * (face[:-1] + face[1:])
@@ -714,8 +711,8 @@ def _body_on_the_open_side(w: WallSpec, d: float) -> bool:
     L = np.hypot(e[:, 0], e[:, 1])
     keep = L > 0
     right = np.column_stack([e[keep, 1], -e[keep, 0]]) / L[keep, None]
-    solid = _inside_polygon(mid[keep] + 0.5 * d * right, w.polygon)
-    open_ = _inside_polygon(mid[keep] - 0.5 * d * right, w.polygon)
+    solid = inside_polygon(mid[keep] + 0.5 * d * right, w.polygon)
+    open_ = inside_polygon(mid[keep] - 0.5 * d * right, w.polygon)
     return bool(open_.sum() > solid.sum())
 
 
@@ -730,11 +727,10 @@ def _water_top(sc: Scene, xa: float, xb: float, y: float) -> float | None:
 
 def _region_lattice(poly: np.ndarray, d: float) -> np.ndarray:
     """Lattice points of spacing ``d`` anchored at the region's lower-left corner, inside it."""
-    from .falling_water import _inside_polygon
 
     cand = lattice(float(poly[:, 0].min()), float(poly[:, 0].max()), float(poly[:, 1].min()),
                    float(poly[:, 1].max()), d)
-    return cand[_inside_polygon(cand, poly)] if len(cand) else cand
+    return cand[inside_polygon(cand, poly)] if len(cand) else cand
 
 
 # --------------------------------------------------------------------------- sources, sinks
@@ -818,7 +814,6 @@ def make_sink(sc: Scene):
     """``f(state) -> mask`` of the fluid particles the sinks remove (None without sinks)."""
     if not sc.sinks:
         return None
-    from .falling_water import _inside_polygon
 
     def sink(state):
         fl = state.kind == FLUID
@@ -834,7 +829,7 @@ def make_sink(sc: Scene):
                 side = rel[:, 0] * t[1] - rel[:, 1] * t[0]       # > 0: right of a -> b
                 out |= (s >= 0) & (s <= 1) & (side > 0)
             else:
-                out |= _inside_polygon(p, pts)
+                out |= inside_polygon(p, pts)
         return out & fl
 
     return sink
@@ -892,7 +887,6 @@ def _wall_velocity(sc: Scene, w: WallSpec) -> tuple[float, float]:
 
 def build(cfg: Config) -> CaseSetup:
     """The scene of ``cfg.geometry`` (module docstring), checked before anything is built."""
-    from .falling_water import _inside_polygon, _segment_distance
 
     sc = scene_of(cfg)
     check_scene(sc, cfg)
@@ -909,8 +903,8 @@ def build(cfg: Config) -> CaseSetup:
         cand = _region_lattice(poly, d)
         ok = np.ones(len(cand), bool)
         for face, solid in zip(faces, solids):
-            ok &= ~_inside_polygon(cand, solid)
-            ok &= _segment_distance(cand, face) >= 0.5 * d * (1 - 1e-6)
+            ok &= ~inside_polygon(cand, solid)
+            ok &= segment_distance(cand, face) >= 0.5 * d * (1 - 1e-6)
         fluid.append(cand[ok])
     fluid = np.concatenate(fluid) if fluid else np.zeros((0, 2))
     state = assemble(fluid, [g for g in groups if len(g[0])], d)
