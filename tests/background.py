@@ -67,7 +67,9 @@ JOBS = {
     "pool": Job(users=tuple(f"tests/test_pool.py::{t}" for t in (
         "test_mass_is_exact_and_water_leaves_over_the_sill", "test_pool_level_settles_near_the_sill_crest",
         "test_splash_births_are_counted_apart_from_the_jet", "test_each_splash_class_takes_its_impact_speed",
-        "test_mist_from_the_pool_run_has_splash_classes")), argv=_pool),
+        "test_mist_from_the_pool_run_has_splash_classes")) + ("tests/test_fuzz.py::test_edited_picture_files",
+                                                             "tests/test_fuzz.py::test_report_the_count"),
+               argv=_pool),
 }
 
 

@@ -213,8 +213,124 @@ def test_damaged_run_folders_keep_the_contract(tmp_path_factory, capsys, base_ru
     _check_contract(rc, err, out, before=before)
 
 
+# ---- geometry files and the pictures' files -------------------------------------
+GEOMETRY = Path(__file__).resolve().parents[1] / "sim" / "scenes" / "overfall_pool.toml"
+#: a geometry run kept tiny: a coarse d, two frames, a few steps
+GEOMETRY_LIMITS = ["--set", "d=0.04", "--set", "t_end=0.01", "--set", "output_dt=0.01", "--set", "max_steps=60",
+                   "--set", "max_particles=1500", "--quiet"]
+#: the slower properties (a run or a render each) draw half as many
+FEWER = settings(max_examples=150 if LONG else 15)
+LEAF = st.one_of(NUMBERS, TEXT, st.booleans(), st.lists(NUMBERS, max_size=4),
+                 st.lists(st.lists(NUMBERS, max_size=3), max_size=5),
+                 st.dictionaries(st.sampled_from(["x", "face", "polygon", "name", "kind"]), NUMBERS, max_size=2))
+
+
+def _paths(obj, path=()):
+    """Every place in a nested dict/list document, as a tuple of keys and indices."""
+    yield path
+    items = obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, list) else ()
+    for k, v in items:
+        yield from _paths(v, path + (k,))
+
+
+def _edit(doc, path, how: str, value):
+    """Replace, delete or add beside the value at ``path`` of ``doc`` (in place)."""
+    if not path:
+        return
+    parent = doc
+    for k in path[:-1]:
+        parent = parent[k]
+    k = path[-1]
+    if how == "delete":
+        del parent[k]
+    elif how == "add" and isinstance(parent, dict):
+        parent[f"extra_{len(parent)}"] = value
+    elif how == "add":
+        parent.insert(k, value)
+    else:
+        parent[k] = value
+
+
+@st.composite
+def edited_documents(draw, text: str, loads):
+    """The document ``loads(text)`` with one to three edits drawn at any of its places."""
+    import copy
+
+    doc = copy.deepcopy(loads(text))
+    for _ in range(draw(st.integers(1, 3))):
+        places = list(_paths(doc))
+        _edit(doc, draw(st.sampled_from(places)), draw(st.sampled_from(["replace", "replace", "delete", "add"])),
+              draw(LEAF))
+    return doc
+
+
+@FEWER
+@given(edited_documents(GEOMETRY.read_text(), __import__("tomllib").loads))
+def test_edited_geometry_files_keep_the_contract(tmp_path_factory, capsys, doc):
+    """A shipped geometry file with values replaced, deleted or added anywhere (numbers of every
+    size, NaN, text, lists of the wrong length or depth, tables): the scene's run refuses it in
+    one sentence before it writes anything, or runs it whole."""
+    import tomli_w
+    from hypothesis import assume
+
+    try:
+        text = tomli_w.dumps(doc)
+    except (TypeError, ValueError):
+        assume(False)               # not a TOML document (an array of tables mixed with numbers)
+    folder = tmp_path_factory.mktemp("g")
+    (folder / "scene.toml").write_text(text)
+    out = folder / "run"
+    rc, err = _sim(["run", "scene", "--geometry", str(folder / "scene.toml"), "--out", str(out),
+                    *GEOMETRY_LIMITS], capsys)
+    _check_contract(rc, err, out, before={})
+
+
+@pytest.fixture(scope="module")
+def picture_run(tmp_path_factory) -> Path:
+    """A copy of the coarse plunge-pool run of the suite's background job (laminar) with the
+    nappe model at Tu = 1.5 % written beside its walls.json (``falling-water nappe --tu``)."""
+    import background
+    from sim.nappe import main
+
+    code, stdout, stderr, folder = background.wait("pool")
+    assert code == 0, stdout[-2000:] + stderr[-2000:]
+    run = tmp_path_factory.mktemp("pictures") / "run"
+    shutil.copytree(folder / "run", run, ignore=lambda d, names: [n for n in names if n.endswith(".vtu")])
+    assert main([str(run), "--tu", "0.015"]) == 0
+    return run
+
+
+@FEWER
+@given(st.data())
+def test_edited_picture_files_keep_the_contract(tmp_path_factory, capsys, picture_run, data):
+    """The walls or the nappe model of a run edited anywhere: a still of the layers that read
+    them (the structure, the surface's sheet and the white water) is drawn, or refused in one
+    sentence without an image, and the run folder stays as it was."""
+    import json
+
+    from mistviz.cli import main
+
+    run = tmp_path_factory.mktemp("v") / "run"
+    shutil.copytree(picture_run, run)
+    name = data.draw(st.sampled_from([io.WALLS_FILE, io.NAPPE_FILE]))
+    doc = data.draw(edited_documents((run / name).read_text(), json.loads))
+    (run / name).write_text(json.dumps(doc, allow_nan=True))
+    before = _snapshot(run)
+    png = run.parent / "still.png"
+    capsys.readouterr()
+    try:
+        rc = main(["render", str(run), "--layers", "structure", "surface", "whitewater", "--width", "16",
+                   "--height", "16", "--out", str(png)])
+    except SystemExit as exc:
+        rc = exc.code
+    err = capsys.readouterr().err
+    _check_contract(rc, err, run, before=before)
+    assert (rc == 0) == png.is_file()
+    assert _snapshot(run) == before          # a still never writes into the run folder
+
+
 def test_report_the_count(capsys):
     """Not a property: prints how many generated cases the properties above held for."""
     with capsys.disabled():
         print(f"\nfuzz: {COUNT['n']} generated cases held to the contract")
-    assert COUNT["n"] >= (4 * 30 if not LONG else 4 * 250)
+    assert COUNT["n"] >= (4 * 30 + 2 * 12 if not LONG else 4 * 250 + 2 * 120)

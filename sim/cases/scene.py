@@ -239,13 +239,16 @@ def _load_geometry(p: Path, path) -> Scene:
             raise UserError(f"The geometry file '{path}' has an unknown entry '{k}'; the entries are "
                             f"{', '.join(sorted(known))}.")
     fmt = raw.get("format", GEOMETRY_FORMAT)
-    if fmt != GEOMETRY_FORMAT:
+    if not isinstance(fmt, int) or isinstance(fmt, bool) or fmt != GEOMETRY_FORMAT:
         raise UserError(f"The geometry file '{path}' is of format {fmt}; this version reads format "
                         f"{GEOMETRY_FORMAT}.")
     dom = raw.get("domain")
     if not isinstance(dom, dict) or "box" not in dom:
         raise UserError(f"The geometry file '{path}' needs a [domain] table with box = [xmin, xmax, ymin, ymax].")
-    box = np.asarray(dom["box"], dtype=float) if isinstance(dom["box"], list) else np.zeros(0)
+    try:
+        box = np.asarray(dom["box"], dtype=float) if isinstance(dom["box"], list) else np.zeros(0)
+    except (TypeError, ValueError):     # text or tables among the numbers
+        box = np.zeros(0)
     if box.shape != (4,) or not np.isfinite(box).all() or not (box[0] < box[1] and box[2] < box[3]):
         raise UserError(f"The domain box of '{path}' must be [xmin, xmax, ymin, ymax] with xmin < xmax "
                         f"and ymin < ymax.")
