@@ -20,10 +20,22 @@ Tiers and tolerances:
   above 0.97, measured 0.996; the rest under 0.3 Tu U, measured 0.07 and
   0.20 for the two components);
   over [0.2, 0.5] s their standard deviation is 1.0-1.6 Tu U (measured
-  1.2-1.3, steady to 2 s): the pressure that keeps the forced flow
-  incompressible against the field's own advection (the divergence of
-  ``u . grad u'``) adds a velocity of its own, about 0.9 Tu U, which
-  viscosity and the particles' disorder bound.
+  1.2-1.3, steady to 2 s): the scheme adds a velocity of its own, about
+  1.1 Tu U, mostly the pair repulsion's answer to the strain of the
+  imposed flow (next tier).
+* The same tank over [0.2, 0.35] s at integral times of 0.03 and 0.48 s
+  (a strain ``sigma T / s`` of 0.04 and 0.57 per integral time): at 0.03 s
+  without the pair repulsion ``std(u) / std(u')`` is within 10 % of 1
+  (measured 1.05 / 1.03) and the own part ``std(u - u')`` under 0.45 Tu U
+  (0.31 / 0.29); with it above 1.12 (1.22 / 1.17) and 0.5 (0.70 / 0.61).
+  At 0.48 s the own part's correlation with ``u'`` is below -0.45 with
+  the repulsion (-0.61 / -0.62; the spread below the field's) and within
+  0.25 of 0 without (0.06 / 0.13). Refinement to d = 0.5 cm changes these
+  little (``docs/solver-convergence.md``, "Where the spread above 1 comes
+  from"). ``slow``: at the test's T and L, ``std(u) / std(u') - 1`` falls
+  at each halving of d from 2 to 0.5 cm, in u by at least a quarter
+  (measured 0.27, 0.18, 0.10), in v by at least a tenth (0.29, 0.23,
+  0.18), and the own part by at least 5 %.
 * The same tank at fixed steps of 1e-3 and 2e-4 s over [0.15, 0.3] s (and,
   ``slow``, 1e-3 and 2.5e-4 s over [0.2, 0.5] s): the spreads within 10 % of
   each other and within 1.0-1.45 Tu U (measured 1.31 / 1.27 and 1.28 / 1.29;
@@ -202,6 +214,78 @@ def test_forced_still_tank_spread_does_not_depend_on_the_step():
     print(f"forced tank [0.2, 0.5] s: std(u) / (Tu U) {coarse} at 1e-3 s, {fine} at 2.5e-4 s")
     assert np.all(np.abs(fine / coarse - 1) < 0.10)
     assert np.all((coarse > 1.0) & (coarse < 1.45) & (fine > 1.0) & (fine < 1.45))
+
+
+def _own_part(T: float, d: float = 0.02, dt: float = 1e-3, **over) -> dict:
+    """The forced tank (L = 6 cm) at the spacing ``d`` and the fixed step ``dt`` with the integral time ``T``,
+    over [0.2, 0.35] s: ``std(u)``, ``std(u')`` (the imposed field at the same particles and times) and
+    ``std(u - u')`` over Tu U, and the correlation of ``u'`` with ``u - u'``
+    (``benchmarks/bench_dt_convergence.py --d D --dt DT --t-end 0.35 --eddy-speed 0.06/T``)."""
+
+    @dataclass(frozen=True, kw_only=True)
+    class Tank(_ForcedTank):
+        def turbulence_forcing(self):
+            return {**super().turbulence_forcing(), "time": T}
+
+    cfg = Tank(d=d, H=0.4, W=0.6, Tu=0.05, dt_max=dt, **over)
+    state = hydrostatic.build(cfg).state
+    scheme = MPSScheme(cfg, state)
+    us, fs = [], []
+    every, k0 = int(round(2e-3 / dt)), int(round(0.2 / dt))
+    for k in range(1, int(round(0.35 / dt)) + 1):
+        scheme.step(state, dt)
+        if k % every == 0 and k > k0:
+            x, y = state.pos[:, 0], state.pos[:, 1]
+            core = (state.kind == FLUID) & (state.label == BULK) & (x > 0.1) & (x < 0.5) & (y > 0.08) & (y < 0.3)
+            us.append(state.vel[core])
+            fs.append(scheme._eddies.sample(x[core], y[core], state.t))
+    u, f = np.concatenate(us), np.concatenate(fs)
+    own = u - f
+    corr = np.array([np.corrcoef(own[:, c], f[:, c])[0, 1] for c in (0, 1)])
+    return {"std": u.std(0) / 0.05, "field": f.std(0) / 0.05, "own": own.std(0) / 0.05, "corr": corr}
+
+
+def test_forced_tank_carries_a_fast_field_without_the_repulsion():
+    """With the integral time a quarter of the test's (0.03 s: a strain ``sigma T / s`` of 0.04 per
+    integral time, ``s = L / 1.43``) and the pair repulsion off, the core carries the imposed field:
+    ``std(u) / std(u')`` 1.05 / 1.03 (measured), the own part 0.31 / 0.29 Tu U; with the repulsion 1.22
+    / 1.17 and 0.70 / 0.61 (``docs/solver-convergence.md``, "Where the spread above 1 comes from").
+    About 5 s."""
+    off = _own_part(0.03, repulsion_stiffness=0.0)
+    on = _own_part(0.03)
+    print(f"T = 0.03 s: without the repulsion std(u) / std(u') {off['std'] / off['field']}, own {off['own']}; "
+          f"with it {on['std'] / on['field']}, own {on['own']}")
+    assert np.all(np.abs(off["std"] / off["field"] - 1) < 0.10) and np.all(off["own"] < 0.45)
+    assert np.all(on["std"] / on["field"] > 1.12) and np.all(on["own"] > 0.5)
+
+
+def test_forced_tank_repulsion_resists_a_slow_field():
+    """With the integral time four times the test's (0.48 s, a strain of 0.57 per integral time, beyond
+    the 0.1 that brings lattice neighbours within the repulsion's 0.9 d) the own part opposes the
+    field: its correlation with ``u'`` is -0.61 / -0.62 (measured) and the spread 0.80 / 0.76 Tu U, under
+    the field's 0.93 / 0.91; without the repulsion the correlation is 0.06 / 0.13. About 4 s."""
+    on = _own_part(0.48)
+    off = _own_part(0.48, repulsion_stiffness=0.0)
+    print(f"T = 0.48 s: corr(u', u - u') {on['corr']} with the repulsion, {off['corr']} without; "
+          f"std(u) {on['std']}, std(u') {on['field']}")
+    assert np.all(on["corr"] < -0.45) and np.all(on["std"] < on["field"])
+    assert np.all(np.abs(off["corr"]) < 0.25)
+
+
+@pytest.mark.slow
+def test_forced_tank_spread_tends_to_the_fields_with_resolution():
+    """At L = 6 cm and T = 0.12 s, d = 2, 1 and 0.5 cm (L / d = 3, 6, 12; steps 1e-3, 5e-4, 2.5e-4 s):
+    ``std(u) / std(u') - 1`` falls at each halving of d, in u by at least a quarter (measured 0.266,
+    0.177, 0.100; 0.035 at d = 0.25 cm, ``docs/solver-convergence.md``), in v (0.291, 0.233, 0.183) by at
+    least a tenth; the own part ``std(u - u')`` falls with it (1.18 / 1.05, 0.92 / 0.88, 0.77 / 0.76 Tu U).
+    About 80 s."""
+    rows = [_own_part(0.12, d, dt) for d, dt in ((0.02, 1e-3), (0.01, 5e-4), (0.005, 2.5e-4))]
+    excess = np.array([r["std"] / r["field"] - 1 for r in rows])
+    own = np.array([r["own"] for r in rows])
+    print(f"std(u) / std(u') - 1 at d = 2, 1, 0.5 cm: {excess.tolist()}; own part {own.tolist()}")
+    assert np.all(excess[1:, 0] < excess[:-1, 0] * 0.75) and np.all(excess[1:, 1] < excess[:-1, 1] * 0.9)
+    assert excess[-1, 0] < 0.15 and np.all(excess > 0)
+    assert np.all(own[1:] < own[:-1] * 0.95)
 
 
 def test_tu_without_a_forcing_region_is_refused(tmp_path):
