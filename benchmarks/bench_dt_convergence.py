@@ -213,7 +213,7 @@ def _resolution(args, over) -> int:
         t = time.perf_counter()
         r = spread(dt, t0=args.t0, t_end=args.t_end, length=L, eddy_speed=args.eddy_speed, target=args.target, d=d,
                    **over)
-        print(f"{d:6.3f} {L:7.4f} {L / d:5.1f} {dt:8.1e} {r['n_fluid']:6d} {r['n_core']:5.0f} "
+        print(f"{d:6.4f} {L:7.4f} {L / d:5.1f} {dt:8.1e} {r['n_fluid']:6d} {r['n_core']:5.0f} "
               f"{r['std'][0]:6.3f} {r['std'][1]:6.3f} {r['field'][0]:6.3f} {r['field'][1]:6.3f} "
               f"{r['own'][0]:6.3f} {r['own'][1]:6.3f} {r['corr'][0]:6.3f} {r['corr'][1]:6.3f} "
               f"{r['rest'][0]:6.3f} {r['rest'][1]:6.3f} {r['repulsions']:8.1f} {time.perf_counter() - t:8.1f}",
