@@ -17,6 +17,10 @@ Tiers and tolerances:
   neighbourhood; a rough water surface, GGX alpha 1/60, gave 16).
 * The sky map runs from the horizon's colour to the colour at the top of the
   image, linear in the sine of the elevation, as the other backends draw it.
+* White water in the water (a ball of optical depth 24 in a block of water, a faint veil
+  of it in the air before the block): the ball at least WHITE_GAIN grey levels brighter than
+  the water alone (measured 48; the white water in a box of its own, as before, 1), and no
+  black pixels.
 * Without Mitsuba the backend says in one sentence how to install it.
 """
 
@@ -33,6 +37,9 @@ from mistviz.scene import MIST, Background, Camera, Scene, VolumeLayer
 #: POV-Ray 0.41; the path tracer's noise at 32 samples frays its region's edge), and the ratio of
 #: their mean brightness there, within this of 1 (raster 0.91, POV-Ray 1.16)
 MIST_IOU, MIST_TOLERANCE = 0.25, 0.25
+#: a ball of white water in the water is this many grey levels brighter than the water alone, at
+#: least (measured: see test_white_water_in_the_water_is_white)
+WHITE_GAIN = 40.0
 
 pytestmark = pytest.mark.skipif(importlib.util.find_spec("mitsuba") is None,
                                 reason="Mitsuba 3 is not installed (pip install 'falling-water[mitsuba]')")
@@ -192,3 +199,60 @@ def test_without_mitsuba_it_says_how_to_install_it(monkeypatch):
     with pytest.raises(UserError) as exc:
         require("mitsuba")
     assert "pip install 'falling-water[mitsuba]'" in str(exc.value) and str(exc.value).count(".") <= 3
+
+
+def _aerated_scene(white: bool = True) -> Scene:
+    """A long block of water (0.3 x 0.1 x 0.1 m) with a ball of white water (radius 3 cm,
+    400 1/m: optical depth 24 across) near its far end and a faint veil of it in the air before
+    the block, under a uniform grey sky, over a grey floor before a grey wall; the camera looks
+    at the ball (the image's centre)."""
+    from mistviz.scene import WATER, WHITEWATER, MeshLayer
+
+    lo, hi = np.array([0.0, 0.0, 0.0]), np.array([0.3, 0.1, 0.1])
+    corners = np.array([[lo[0] if i & 1 == 0 else hi[0], lo[1] if i & 2 == 0 else hi[1],
+                         lo[2] if i & 4 == 0 else hi[2]] for i in range(8)])
+    # two triangles a face, wound outward
+    quads = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
+    faces = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+    water = MeshLayer("surface", corners, faces, WATER)
+    s, centre = 0.005, np.array([0.22, 0.05, 0.05])
+    n = 24
+    idx = np.stack(np.meshgrid(*(np.arange(n) for _ in range(3)), indexing="ij"), -1)
+    origin = centre - s * (n - 1) / 2
+    p = idx * s + origin
+    r = np.sqrt(((p - centre) ** 2).sum(-1))
+    rho = np.where(r < 0.03, 4.0e8, 0.0)                                  # bubbles per m^3
+    # and a faint veil of spray before the water's front face (10 1/m, 1.5 cm): the white water's
+    # grid then holds the surface the camera looks through, as a falling jet's does
+    veil = (p[..., 2] > 0.105) & (p[..., 2] < 0.12) & (np.abs(p[..., 0] - centre[0]) < 0.04) & (p[..., 1] > 0.01)
+    rho = np.where(veil, 1.0e7, rho).astype(np.float32)
+    ww = VolumeLayer("whitewater", rho, tuple(origin), (s, s, s), WHITEWATER, extinction=1.0e-6)   # 400 1/m
+    cam = Camera(position=(0.25, 0.2, 0.6), focal_point=tuple(centre), view_angle=12)
+    bg = Background(sky_top=(0.8, 0.8, 0.8), sky_bottom=(0.8, 0.8, 0.8), ground_y=0.0, backdrop_z=-0.3,
+                    ground_color=(0.5, 0.5, 0.5), ground_color2=(0.5, 0.5, 0.5))
+    return Scene(camera=cam, meshes=(water,), volumes=(ww,), background=bg, bounds=(0, 0.3, 0, 0.1, 0, 0.1),
+                 layers=("surface", "whitewater") if white else ("surface",))
+
+
+def test_white_water_in_the_water_is_white(tmp_path):
+    """The white water lies inside the water's dielectric, where a ray travels in the water's
+    interior medium only: drawn there, the ball is bright (measured at 16 samples: 123.8 grey
+    levels against 75.6 for the water alone, a gain of 48; the white water as a medium of its
+    own in a null-walled box, as before: 1.0; in the water with its albedo interpolated
+    apart from its extinction, an absorbing shell round the ball: -1.6); and no black pixels
+    (the sky through the water far from the ball was black where the air's medium ended short
+    of the water)."""
+    from mistviz.backends import mitsuba
+    from mistviz.backends.common import read_png
+
+    grey = {}
+    for white in (True, False):
+        out = mitsuba.render(_aerated_scene(white), tmp_path / f"ww{int(white)}.png", width=96, height=54,
+                             quality="draft", spp=16)
+        img = read_png(out).astype(float)
+        grey[white] = img @ np.array([0.299, 0.587, 0.114])
+        assert int((img.max(axis=2) <= 8).sum()) == 0
+    ball = (slice(21, 34), slice(42, 55))                                # the ball's middle, the image's
+    gain = grey[True][ball].mean() - grey[False][ball].mean()
+    print(f"white water: ball {grey[True][ball].mean():.1f} against the water alone {grey[False][ball].mean():.1f}")
+    assert gain >= WHITE_GAIN

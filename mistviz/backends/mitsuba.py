@@ -24,6 +24,18 @@ that solves the light transport the other two approximate:
   scattering albedo of its material and the Henyey-Greenstein phase
   function of water drops (``g = 0.8``, as the other backends), scattered
   many times over (``max_depth``), not once;
+* the white water (the ``whitewater`` volume, where water is drawn): the
+  bubbles the water carries, so inside the water's dielectric, where a ray
+  travels in the shape's interior medium only (a medium of its own there is
+  left out): the water's interior is a heterogeneous medium of the white
+  water's extinction plus the water's absorption, with the albedo of the
+  bubbles over both (:func:`_aerated_water_medium`). Its part in the air
+  (the splats beyond the mesh, spray) and the mist are one medium, the
+  air's, in a null-walled box around them and the water, which is also the
+  water's exterior (:func:`_air_medium`), so that a ray that leaves the
+  water goes on in it. Inside the water no shadow ray reaches the sun (the
+  smooth surface stops it): the white water there is lit by the sky and
+  the lit scene through the surface;
 * the daylight: an environment map of the background's sky gradient (which
   lights every surface and the mist from the whole sky, as the raster's and
   POV-Ray's shadowless fill lights stand in for) and the sun as a directional
@@ -76,6 +88,11 @@ SKY_RADIANCE = 1.0
 SUN_IRRADIANCE = np.pi * C.GROUND_DIFFUSE
 #: the ground and backdrop extend this many scene diagonals, as the raster's
 GROUND_EXTENT = C.EXTENT_FACTOR
+#: the most cells of the aerated water's grid (three channels each of extinction and albedo,
+#: float32: 96 MB); a larger one is coarsened by a whole factor
+AERATED_MAX_CELLS = 4_000_000
+#: the most cells of the air's grid (the mist and the spray: one channel, float32, 32 MB)
+AIR_MAX_CELLS = 8_000_000
 #: single-scattering albedo of the mist at most (water drops in visible light: 1 - 1e-5 or closer)
 MAX_ALBEDO = 0.99999
 OPTIONS = ("progress",)
@@ -170,18 +187,85 @@ def _water_medium(mat) -> dict | None:
     return {"type": "homogeneous", "albedo": _rgb((0.0, 0.0, 0.0)), "sigma_t": _rgb(a), "scale": 1.0}
 
 
+def _aerated_water_medium(mi, mat, layer: VolumeLayer, lo, hi) -> object | None:
+    """The water's interior as a heterogeneous medium that holds the white water: extinction
+    ``sigma_t = extinction * density + absorption`` (1/m, per channel) and single-scattering
+    albedo ``albedo_ww * extinction * density / sigma_t`` (the bubbles scatter, the water
+    absorbs), on a grid that covers the water's bounding box ``lo``-``hi`` (m) and the white
+    water's (cut to the cells that hold anything, :func:`C.crop_volume`), at the white water's
+    spacing (coarser by a whole factor where that grid would pass :data:`AERATED_MAX_CELLS`);
+    None where the layer holds nothing.
+
+    A ray inside a dielectric shape travels in that shape's interior medium only: the white
+    water as a medium of its own (a null-walled box, as the mist) is left out wherever it lies
+    in the water, which is where it is. Inside the water no shadow ray reaches a light (the
+    smooth dielectric stops it), so the medium casts none (``sample_emitters`` off): the white
+    water is lit by what its scattered paths find through the surface, the sky and the lit
+    scene, not the sun directly."""
+    layer = C.crop_volume(layer)
+    sigma = np.asarray(layer.density, dtype=np.float64) * float(layer.extinction)
+    if not sigma.size or not float(sigma.max()) > 0.0:
+        return None
+    o = np.asarray(layer.origin, dtype=np.float64)
+    s = np.asarray(layer.spacing, dtype=np.float64)
+    n = np.asarray(sigma.shape)
+    # cell i of the white water's grid is centred at o + i s; the grid's first and last cells one
+    # cell beyond the water's box and the white water's grid, both (clamped beyond that)
+    i0 = np.minimum(np.floor((np.asarray(lo, dtype=np.float64) - o) / s).astype(int) - 1, 0)
+    i1 = np.maximum(np.ceil((np.asarray(hi, dtype=np.float64) - o) / s).astype(int) + 2, n)
+    big = np.zeros(tuple(i1 - i0))
+    big[tuple(slice(-a, -a + m) for a, m in zip(i0, n))] = sigma
+    k = 1
+    while big.size / k ** 3 > AERATED_MAX_CELLS:
+        k += 1
+    if k > 1:                                   # block means of k^3 cells (extinction kept on average)
+        pad = [(0, (-m) % k) for m in big.shape]
+        big = np.pad(big, pad)
+        big = big.reshape(big.shape[0] // k, k, big.shape[1] // k, k, big.shape[2] // k, k).mean(axis=(1, 3, 5))
+    cs = s * k                                  # the grid's cells, centred at o + i0 s + (j + (k - 1)/2) s k
+    corner = o + i0 * s - 0.5 * s               # the low corner of the first cell
+    size = np.asarray(big.shape) * cs
+    a = np.maximum(np.asarray(mat.absorption, dtype=np.float64), 0.0)
+    alb_ww = np.clip(C.mist_albedo(layer.material), 0.0, MAX_ALBEDO)
+    sigma_t = big[..., None] + a                                            # (nx, ny, nz, 3)
+    # the albedo of the densest neighbour: Mitsuba interpolates sigma_t and the albedo each
+    # trilinearly and scatters with their product, so that between a cell of white water and one
+    # of clear water (albedo 0) a ray met an absorbing shell half a cell thick, as dense as the
+    # white water, around every blob (a ball of optical depth 24 in the water came out as dark
+    # as the water); the albedo of the densest of the 27 cells around makes that shell white
+    # water, and errs at most by the water's absorption (1/m) in the clear cells next to it
+    from scipy.ndimage import maximum_filter
+
+    dense = maximum_filter(big, size=3, mode="nearest")[..., None]
+    albedo = np.divide(dense * alb_ww, dense + a, out=np.zeros_like(sigma_t), where=(dense + a) > 0.0)
+    T = mi.ScalarTransform4f
+    to_world = T().translate(corner.tolist()).scale(size.tolist())
+
+    def grid(v):
+        return {"type": "gridvolume", "grid": mi.VolumeGrid(np.ascontiguousarray(
+                    np.transpose(v, (2, 1, 0, 3)), dtype=np.float32)),
+                "filter_type": "trilinear", "wrap_mode": "clamp", "to_world": to_world}
+
+    return mi.load_dict({"type": "heterogeneous", "sigma_t": grid(sigma_t), "albedo": grid(albedo),
+                         "scale": 1.0, "sample_emitters": False,
+                         "phase": {"type": "hg", "g": float(C.MIST_G)}})
+
+
 def _surface_bsdf(mat) -> dict:
     return {"type": "diffuse", "reflectance": _rgb(_lin(mat.color))}
 
 
-def _mesh(mi, layer: MeshLayer, bsdf, interior=None):
-    """A Mitsuba mesh of the layer's triangles (and point normals, where it has them)."""
+def _mesh(mi, layer: MeshLayer, bsdf, interior=None, exterior=None):
+    """A Mitsuba mesh of the layer's triangles (and point normals, where it has them), with the
+    media inside and outside it (None: none, vacuum)."""
     pts = np.ascontiguousarray(layer.points, dtype=np.float32)
     faces = np.ascontiguousarray(layer.faces, dtype=np.uint32)
     props = mi.Properties()
     props["bsdf"] = bsdf
     if interior is not None:
         props["interior"] = interior
+    if exterior is not None:
+        props["exterior"] = exterior
     normals = layer.normals is not None and len(layer.normals) == len(pts)
     mesh = mi.Mesh(layer.name, len(pts), len(faces), props, has_vertex_normals=bool(normals))
     params = mi.traverse(mesh)
@@ -229,6 +313,79 @@ def _volume(mi, layer: VolumeLayer) -> dict:
     centre, half = lo + size / 2.0, size / 2.0
     return {"type": "cube", "to_world": T().translate(centre.tolist()).scale(half.tolist()),
             "bsdf": {"type": "null"}, "interior": medium}
+
+
+def _air_medium(mi, layers, lo, hi) -> tuple:
+    """The volume layers (the mist and the white water's part in the air) as one heterogeneous
+    medium, the air's, and the null-walled box that holds it (a cube shape's dict, its
+    ``bounds`` (2, 3) added): extinction the sum of the layers' (each resampled trilinearly
+    onto one grid, at the finest spacing, coarser by a factor where it would pass
+    :data:`AIR_MAX_CELLS`), albedo the extinction-weighted mean of theirs, the phase function
+    of water drops.
+
+    The grid and the box are the same, over the layers and the box ``lo``-``hi`` (m; the
+    water's) with a margin of a few cells, so that a ray that leaves the water (into this
+    medium, the water's exterior) is inside both. Mitsuba weighs a ray in a heterogeneous
+    medium outside the medium's grid by ``exp(-majorant * d)`` over ``exp(-majorant * d)``
+    for the distance ``d`` it still had to the grid, which over- or underflows (NaN, or 0) in
+    single precision beyond ``88 / majorant`` (0.8 m at 114 1/m); and a ray that escapes the
+    scene inside a medium is dropped (an infinite path transmits nothing). Both drew black
+    pixels: the sky seen through the water, speckles on the ground and the concrete."""
+    from scipy.ndimage import map_coordinates
+
+    layers = [C.crop_volume(lay) for lay in layers]
+    cs = float(min(min(lay.spacing) for lay in layers))
+    glo = np.min([np.asarray(lay.origin, float) - np.asarray(lay.spacing, float) for lay in layers]
+                 + [np.asarray(lo, float)], axis=0) - 3.0 * cs
+    ghi = np.max([np.asarray(lay.origin, float) + np.asarray(lay.shape) * np.asarray(lay.spacing, float)
+                  for lay in layers] + [np.asarray(hi, float)], axis=0) + 3.0 * cs
+    while np.prod(np.ceil((ghi - glo) / cs)) > AIR_MAX_CELLS:
+        cs *= 1.25
+    shape = np.ceil((ghi - glo) / cs).astype(int)
+    axes = [glo[a] + (np.arange(shape[a]) + 0.5) * cs for a in range(3)]
+    sigma = np.zeros(tuple(shape))
+    scat = np.zeros(tuple(shape) + (3,))
+    for lay in layers:
+        o, sp = np.asarray(lay.origin, float), np.asarray(lay.spacing, float)
+        idx = [(axes[a] - o[a]) / sp[a] for a in range(3)]
+        # only the part of the grid over the layer's own box is resampled
+        keep = [np.flatnonzero((x > -1.0) & (x < lay.shape[a])) for a, x in enumerate(idx)]
+        if not all(len(k) for k in keep):
+            continue
+        sub = tuple(slice(k[0], k[-1] + 1) for k in keep)
+        pts = np.meshgrid(*[idx[a][sub[a]] for a in range(3)], indexing="ij")
+        sl = np.maximum(map_coordinates(np.asarray(lay.density, np.float64) * float(lay.extinction), pts,
+                                        order=1, mode="constant", cval=0.0), 0.0)
+        sigma[sub] += sl
+        scat[sub] += sl[..., None] * np.clip(C.mist_albedo(lay.material), 0.0, MAX_ALBEDO)
+    albs = {tuple(np.clip(C.mist_albedo(lay.material), 0.0, MAX_ALBEDO)) for lay in layers}
+    T = mi.ScalarTransform4f
+    size = shape * cs
+    to_world = T().translate(glo.tolist()).scale(size.tolist())
+
+    def grid(v):
+        return {"type": "gridvolume", "grid": mi.VolumeGrid(np.ascontiguousarray(np.transpose(v, (2, 1, 0, 3)),
+                                                                               dtype=np.float32)),
+                "filter_type": "trilinear", "wrap_mode": "clamp", "to_world": to_world}
+
+    if len(albs) == 1:
+        albedo = _rgb(next(iter(albs)))
+    else:                       # the densest neighbour's (see _aerated_water_medium)
+        from scipy.ndimage import maximum_filter
+
+        dense = maximum_filter(sigma, size=3, mode="nearest")[..., None]
+        scat = np.stack([maximum_filter(scat[..., c], size=3, mode="nearest") for c in range(3)], axis=-1)
+        albedo = grid(np.divide(scat, dense, out=np.full_like(scat, MAX_ALBEDO), where=dense > 0.0))
+    medium = mi.load_dict({"type": "heterogeneous", "sigma_t": grid(sigma[..., None]), "albedo": albedo,
+                           "scale": 1.0, "phase": {"type": "hg", "g": float(C.MIST_G)}})
+    centre, half = glo + size / 2.0, size / 2.0
+    return medium, {"type": "cube", "to_world": T().translate(centre.tolist()).scale(half.tolist()),
+                    "bsdf": {"type": "null"}, "interior": medium, "bounds": np.array([glo, glo + size])}
+
+
+def _inside(bounds, p) -> bool:
+    p = np.asarray(p, dtype=np.float64)
+    return bool(np.all(p > bounds[0]) and np.all(p < bounds[1]))
 
 
 def sky_map(scene: Scene, rows: int = 128) -> np.ndarray:
@@ -315,17 +472,34 @@ def scene_dict(scene: Scene, width: int, height: int, quality: str = "draft", sp
                               "intensity": _rgb(col * SUN_IRRADIANCE * r2)}
         else:
             raise UserError(f"Unknown light kind '{lt.kind}'; use 'point' or 'directional'.")
-    for v, layer in enumerate(lay for lay in scene.volumes if C.enabled(scene, lay.name)):
-        if float(np.max(layer.density, initial=0.0)) * float(layer.extinction) <= 0.0:
-            continue
-        d[f"volume{v}_{layer.name}"] = _volume(mi, layer)
+    waters = [m for m in scene.meshes if C.enabled(scene, m.name) and len(m.faces) and m.material.ior > 1.0
+              and m.name != "outline"]
+    volumes = [lay for lay in scene.volumes if C.enabled(scene, lay.name)
+               and float(np.max(lay.density, initial=0.0)) * float(lay.extinction) > 0.0]
+    white = [lay for lay in volumes if lay.name == "whitewater"]
+    aerated = air = None
+    if waters and white:
+        # the white water in the water: the water's own interior (_aerated_water_medium); in the
+        # air (the spray over the surface, the splats beyond the mesh) with the mist one medium
+        # (_air_medium), the water's exterior, so that a ray that leaves the water goes on in it
+        pts = np.concatenate([np.asarray(m.points, dtype=np.float64) for m in waters])
+        wlo, whi = pts.min(axis=0), pts.max(axis=0)
+        aerated = _aerated_water_medium(mi, waters[0].material, white[0], wlo, whi)
+        air, d["air"] = _air_medium(mi, volumes, wlo, whi)
+        if _inside(d["air"]["bounds"], cam.position):
+            d["sensor"]["medium"] = air
+        del d["air"]["bounds"]
+    else:
+        for v, layer in enumerate(volumes):
+            d[f"volume{v}_{layer.name}"] = _volume(mi, layer)
     for m in scene.meshes:
         if not C.enabled(scene, m.name) or not len(m.faces):
             continue
         if m.material.ior > 1.0 and m.name != "outline":
             water = _water_medium(m.material)
-            d[f"mesh_{m.name}"] = _mesh(mi, m, mi.load_dict(_water_bsdf(m.material)),
-                                        interior=mi.load_dict(water) if water else None)
+            interior = aerated if aerated is not None else (mi.load_dict(water) if water else None)
+            d[f"mesh_{m.name}"] = _mesh(mi, m, mi.load_dict(_water_bsdf(m.material)), interior=interior,
+                                        exterior=air)
         else:
             d[f"mesh_{m.name}"] = _mesh(mi, m, mi.load_dict(_surface_bsdf(m.material)))
     for sp in scene.spheres:
