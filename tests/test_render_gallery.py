@@ -49,6 +49,7 @@ def run_dir(tmp_path_factory) -> Path:
     ("compare_raster_povray", "falling-water run falling_water --out runs/falling_water_quick"),
     ("compare_backends", "falling-water run falling_water --out runs/falling_water_quick"),
     ("triptych_1080p", "falling-water demo --out gallery/out"),
+    ("whitewater_backends", "falling-water run falling_water --out runs/falling_water_quick"),
     ("dam_break_stills", "falling-water run dam_break --out runs/dam_break"),
 ])
 def test_missing_run_folder_names_the_command(name, command, tmp_path, capsys):
