@@ -19,7 +19,7 @@ to ``gallery/out/whitewater_backends.txt``:
   samples come out black) and the fireflies (60 grey levels or more over the
   median of their 3x3 neighbourhood).
 
-About 3 minutes at 320x180 on two shared cores, most of it Mitsuba;
+About 2 minutes at 320x180 on two shared cores, most of it Mitsuba;
 ``--quick``: 96x54 and 8 samples. A backend that is not installed is left
 out with one sentence.
 
