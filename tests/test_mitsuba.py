@@ -206,7 +206,7 @@ def _aerated_scene(white: bool = True) -> Scene:
     400 1/m: optical depth 24 across) near its far end and a faint veil of it in the air before
     the block, under a uniform grey sky, over a grey floor before a grey wall; the camera looks
     at the ball (the image's centre)."""
-    from mistviz.scene import WATER, WHITEWATER, MeshLayer
+    from mistviz.scenegraph import WATER, WHITEWATER, MeshLayer
 
     lo, hi = np.array([0.0, 0.0, 0.0]), np.array([0.3, 0.1, 0.1])
     corners = np.array([[lo[0] if i & 1 == 0 else hi[0], lo[1] if i & 2 == 0 else hi[1],
