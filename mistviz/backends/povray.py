@@ -183,8 +183,16 @@ class Quality:
 # at 10 intervals, 0.872 at 14, 0.883 at 20, gallery/compare_raster_povray.py),
 # the shadows sharp. final: antialiasing 0.1 at depth 2 (depth 3 costs twice as
 # much on splashing water, whose refraction triggers supersampling almost
-# everywhere), 40 x 3, the sun's soft shadows. Trace levels: a ray that enters
-# the thin nappe at a grazing angle is reflected inside it (total internal
+# everywhere), 20 x 3, the sun's soft shadows. 20 media intervals instead of 40
+# (with the white water inside the water every ray through the sheet is a media
+# ray): at 480x270, against 40, a mean difference of 0.08, 0.11 and 0.09 grey
+# levels (SSIM 0.9997, 0.9994, 0.9995) on the quick_pool, paper and stepped
+# spillway frames, for 0.52, 0.70 and 0.56 of POV-Ray's CPU time; 14 intervals
+# saved little more (0.68 and 0.55) at 0.14-0.20 levels, an antialiasing
+# threshold of 0.2 0.94 of it at 0.23 levels and a 4 x 4 sun nothing
+# measurable (user and system seconds of POV-Ray, which other work on the
+# machine moves less than the wall). Trace levels: a ray that enters the thin
+# nappe at a grazing angle is reflected inside it (total internal
 # reflection) many times before it leaves, and a ray stopped by the level comes
 # out black: on the quick_pool frame at t = 3 s seen without its white water
 # (640x360), the draft at 4 levels left 1,236 black pixels along the nappe, at
@@ -194,7 +202,7 @@ QUALITY = {
     "draft": Quality(antialias=False, aa_threshold=0.3, aa_depth=2, media_intervals=10,
                      media_samples=3, max_trace_level=16, water_shadows=False,
                      mist_lighting=False, sun_samples=1, media_aa_level=3),
-    "final": Quality(antialias=True, aa_threshold=0.1, aa_depth=2, media_intervals=40,
+    "final": Quality(antialias=True, aa_threshold=0.1, aa_depth=2, media_intervals=20,
                      media_samples=3, max_trace_level=40, water_shadows=False,
                      mist_lighting=False, sun_samples=6, media_aa_level=3),
 }
