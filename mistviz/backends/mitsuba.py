@@ -93,6 +93,12 @@ GROUND_EXTENT = C.EXTENT_FACTOR
 AERATED_MAX_CELLS = 4_000_000
 #: the most cells of the air's grid (the mist and the spray: one channel, float32, 32 MB)
 AIR_MAX_CELLS = 8_000_000
+#: the path depth from which Russian roulette may end a path (unbiased at any depth; Mitsuba's
+#: default is 5). Measured on the quick_pool frame at t = 3 s with its white water (320x180,
+#: 16 spp, two seeds each): from depth 24 a render takes 0.76 of the time from depth 64 for 1.18
+#: times the variance between seeds (0.90 of the cost at equal noise), from depth 8 0.50 of the
+#: time for 2.8 times the variance (1.4 times the cost); the means agree within 0.1 grey level
+RR_DEPTH = 24
 #: single-scattering albedo of the mist at most (water drops in visible light: 1 - 1e-5 or closer)
 MAX_ALBEDO = 0.99999
 OPTIONS = ("progress",)
@@ -447,7 +453,7 @@ def scene_dict(scene: Scene, width: int, height: int, quality: str = "draft", sp
     T = mi.ScalarTransform4f
     d: dict = {
         "type": "scene",
-        "integrator": {"type": "volpath", "max_depth": q.max_depth, "rr_depth": 64},
+        "integrator": {"type": "volpath", "max_depth": q.max_depth, "rr_depth": RR_DEPTH},
         "sensor": {"type": "perspective", "fov": float(cam.view_angle), "fov_axis": "y",
                    "near_clip": 1e-3, "far_clip": 1e4,
                    "to_world": T().look_at(origin=list(map(float, cam.position)),
