@@ -40,6 +40,14 @@ OUT = ROOT / "gallery" / "out"
 #: the default run folder of the falling-water stills and the command that makes it
 FALLING_WATER_RUN = ROOT / "runs" / "falling_water_quick"
 MAKE_FALLING_WATER_RUN = "falling-water run falling_water --out runs/falling_water_quick"
+#: ``--quick`` without a run folder: the coarse scenes of the test suite, a second or ten each, run
+#: into ``OUT/quick_runs/CASE`` (:func:`quick_run`) so that a fresh clone's documentation build
+#: draws every still
+QUICK_RUNS = {
+    "falling_water": ["preset=quick", "d=0.02", "tank_length=0.3", "tank_depth=0.3", "fall_height=0.55",
+                      "level0=1.2", "dt_max=1e-3", "t_end=1.0", "output_dt=0.05", "breakup_t0=0.6"],
+    "dam_break": ["d=0.02", "a=0.2", "t_end=0.4", "output_dt=0.05"],
+}
 _ABSENT = object()
 
 
@@ -98,13 +106,36 @@ def run(ap: argparse.ArgumentParser, argv: list[str] | None, body: Callable[[arg
         return 2
 
 
+def quick_run(case: str) -> Path:
+    """The coarse run of ``case`` (:data:`QUICK_RUNS`) under ``OUT/quick_runs``, run first where
+    it is missing or unfinished (its mist too, for a falling jet)."""
+    from sim.cases import get_case
+    from sim.io import output_folder, remove_run_folder, run_finished
+    from sim.simulation import resolve_case_config, run
+
+    folder = output_folder(OUT / "quick_runs", "quick runs folder") / case
+    if not run_finished(folder):
+        if folder.exists():
+            remove_run_folder(folder)
+        run(case, resolve_case_config(get_case(case), None, QUICK_RUNS[case]), out=folder, progress=False,
+            vtu=False)
+        if case == "falling_water":
+            from sim.cli import main as sim_main
+
+            if sim_main(["mist", "--out", str(folder), "--from-run", str(folder), "--set", "n_mist=40"]):
+                raise RuntimeError(f"the mist of the quick run in {folder} failed (its message is above)")
+    return folder
+
+
 def run_folder(path: Path | str, *, make: str | None = None, otherwise: str | None = None,
-               maker: Callable[[Path], Path] | None = None) -> Path:
+               maker: Callable[[Path], Path] | None = None, quick_case: str | None = None) -> Path:
     """The run folder ``path`` when it holds frames.
 
     Otherwise the run is made with ``maker(path)`` where the script gives one (it returns the
-    folder), or refused in one sentence (:class:`sim.errors.UserError`) that names the command
-    ``make`` that makes it, or says ``otherwise`` what to give instead.
+    folder), or, with ``quick_case`` (a script run with ``--quick``), the coarse run of that case
+    is taken (:func:`quick_run`), or the folder is refused in one sentence
+    (:class:`sim.errors.UserError`) that names the command ``make`` that makes it, or says
+    ``otherwise`` what to give instead.
     """
     from sim.errors import UserError
     from sim.io import list_frames
@@ -114,6 +145,8 @@ def run_folder(path: Path | str, *, make: str | None = None, otherwise: str | No
         return path
     if maker is not None:
         return maker(path)
+    if quick_case is not None:
+        return quick_run(quick_case)
     remedy = f"make it with: {make}" if make else (otherwise or "give a run folder")
     raise UserError(f"Run folder '{path}' is missing or empty; {remedy}")
 

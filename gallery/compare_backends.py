@@ -43,7 +43,7 @@ from dataclasses import replace
 from itertools import combinations
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(globals().get("__file__", "compare_backends.py")).resolve().parents[1]  # sphinx-gallery sets no __file__
 sys.path.insert(0, str(ROOT))
 
 # ---------------------------------------------------------------- constants
@@ -186,7 +186,12 @@ def run(args, *, stem: str = STEM, default_backends=BACKENDS) -> int:
 
         run_dir = Path(args.run_dir)
         if not run_dir.is_dir() or not list_frames(run_dir):
-            raise UserError(f"Run folder '{run_dir}' is missing or empty; make it with: {MAKE_RUN}")
+            if not (args.quick and run_dir == RUN_DIR):
+                raise UserError(f"Run folder '{run_dir}' is missing or empty; make it with: {MAKE_RUN}")
+            sys.path.insert(0, str(ROOT / "gallery"))
+            import _common      # the coarse run of --quick
+
+            run_dir = _common.quick_run("falling_water")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             frame = args.frame if args.frame == "last" else int(args.frame)
@@ -291,4 +296,8 @@ def _panel(backends, img, diffs, lines, path: Path) -> None:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # sphinx-gallery runs a script as __main__: a SystemExit there would end the whole build
+    sys.path.insert(0, str(Path(globals().get("__file__", "compare_backends.py")).resolve().parent))
+    import _common
+
+    _common.exit_with(main())

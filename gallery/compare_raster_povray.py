@@ -17,7 +17,8 @@ import importlib.util
 import sys
 from pathlib import Path
 
-_spec = importlib.util.spec_from_file_location("compare_backends", Path(__file__).with_name("compare_backends.py"))
+_HERE = Path(globals().get("__file__", "compare_raster_povray.py")).resolve()     # sphinx-gallery sets no __file__
+_spec = importlib.util.spec_from_file_location("compare_backends", _HERE.with_name("compare_backends.py"))
 _mod = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(_mod)
 
@@ -32,4 +33,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # sphinx-gallery runs a script as __main__: a SystemExit there would end the whole build
+    sys.path.insert(0, str(Path(globals().get("__file__", "compare_raster_povray.py")).resolve().parent))
+    import _common
+
+    _common.exit_with(main())

@@ -56,7 +56,8 @@ def stills(args) -> int:
     from mistviz.build import scene_for_run
     from sim.io import list_frames
 
-    run_dir = common.run_folder(args.run_dir, make=MAKE_RUN)
+    run_dir = common.run_folder(args.run_dir, make=MAKE_RUN,
+                                quick_case="dam_break" if args.quick and args.run_dir == RUN_DIR else None)
     frames = list_frames(run_dir)
     size = QUICK_SIZE if args.quick else SIZE
     out = common.out_folder(args.out)

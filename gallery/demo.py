@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 
 # ---- constants --------------------------------------------------------------
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(globals().get("__file__", "demo.py")).resolve().parents[1]  # sphinx-gallery sets no __file__
 RUN = ROOT / "runs" / "demo"
 OUT = ROOT / "gallery" / "out"
 
@@ -57,4 +57,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # sphinx-gallery runs a script as __main__: a SystemExit there would end the whole build
+    sys.path.insert(0, str(Path(globals().get("__file__", "demo.py")).resolve().parent))
+    import _common
+
+    _common.exit_with(main())

@@ -65,7 +65,8 @@ def run(args) -> int:
     from mistviz.backends.common import read_png
     from mistviz.build import look_config, scene_for_run
 
-    run_dir = common.run_folder(args.run_dir, make=MAKE_RUN)
+    run_dir = common.run_folder(args.run_dir, make=MAKE_RUN,
+                                quick_case="falling_water" if args.quick and args.run_dir == RUN_DIR else None)
     size, quality = (QUICK_SIZE, QUICK_QUALITY) if args.quick else (SIZE, QUALITY)
     frame = args.frame
     out = common.out_folder(args.out)

@@ -86,7 +86,8 @@ def run(args) -> int:
     from mistviz.backends import require
     from mistviz.build import look
 
-    run_dir = common.run_folder(args.run_dir, make=MAKE_RUN)
+    run_dir = common.run_folder(args.run_dir, make=MAKE_RUN,
+                                quick_case="falling_water" if args.quick and args.run_dir == RUN_DIR else None)
     out = common.out_folder(args.out)
     backends = args.backend or list(MOVIES)
     for b in backends:

@@ -116,7 +116,8 @@ def measure(args) -> int:
     """Render and measure both mists of :data:`MISTS` on one frame of ``args.run_dir``."""
     from sim.io import write_text_atomic
 
-    run_dir = common.run_folder(args.run_dir, otherwise=NO_RUN)
+    run_dir = common.run_folder(args.run_dir, otherwise=NO_RUN, quick_case="falling_water" if args.quick and
+                                args.run_dir == common.FALLING_WATER_RUN else None)
     frame = args.frame
     size = tuple(args.size) if args.size else (QUICK_SIZE if args.quick else SIZE)
     out = common.out_folder(args.out)
@@ -139,7 +140,7 @@ def measure(args) -> int:
 # ``RUN_DIR`` (required), ``--frame N|last``, ``--quick``, ``--size W H``, ``--out``.
 
 def main(argv=None) -> int:
-    ap = common.parser(__doc__, run_required=True, frame=FRAME, quick="tiny images", out=OUT)
+    ap = common.parser(__doc__, run_dir=common.FALLING_WATER_RUN, frame=FRAME, quick="tiny images", out=OUT)
     ap.add_argument("--size", type=int, nargs=2, metavar=("W", "H"), help="image size (default 480 270)")
     return common.run(ap, argv, measure)
 

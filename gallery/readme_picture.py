@@ -55,7 +55,8 @@ def make(run_dir: Path, *, quick: bool = False) -> int:
     from mistviz.build import look, look_config, scene_for_run
     from sim.io import write_text_atomic
 
-    run_dir = common.run_folder(run_dir, otherwise=NO_RUN)
+    run_dir = common.run_folder(run_dir, otherwise=NO_RUN,
+                                quick_case="falling_water" if quick and run_dir == RUN_DIR else None)
     (w, h), quality = (QUICK_SIZE, QUICK_QUALITY) if quick else (SIZE, QUALITY)
     out = QUICK_OUT if quick else PICTURE
     scene = scene_for_run(run_dir, frame="last", view=VIEW, aspect=w / h, **look(LOOK),

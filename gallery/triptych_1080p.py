@@ -57,7 +57,8 @@ def make(args) -> int:
     from mistviz.build import look, scene_for_run
     from sim.io import write_text_atomic
 
-    run_dir = common.run_folder(args.run_dir, make=MAKE_RUN)
+    run_dir = common.run_folder(args.run_dir, make=MAKE_RUN,
+                                quick_case="falling_water" if args.quick and args.run_dir == RUN_DIR else None)
     frame = args.frame
     w, h = QUICK_SIZE if args.quick else SIZE
     out = common.out_folder(args.out)

@@ -118,7 +118,8 @@ def make(args) -> int:
     from mistviz.build import look, scene_for_run
     from sim.io import write_text_atomic
 
-    run_dir = common.run_folder(args.run_dir, make=MAKE_RUN)
+    run_dir = common.run_folder(args.run_dir, make=MAKE_RUN,
+                                quick_case="falling_water" if args.quick and args.run_dir == RUN_DIR else None)
     w, h = tuple(args.size) if args.size else (QUICK_SIZE if args.quick else SIZE)
     spp = args.mitsuba_spp or (QUICK_SPP if args.quick else MITSUBA_SPP)
     out = common.out_folder(args.out)

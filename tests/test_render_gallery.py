@@ -155,3 +155,32 @@ def _fake_povray(scene, out_png, *, width, height, **kw):
 
     p = raster.render(scene, out_png, width=width, height=height, quality="draft")
     return save_png((read_png(p) * 0.9).astype(np.uint8), p)
+
+
+def test_every_gallery_script_can_run_inside_the_docs_build():
+    """sphinx-gallery runs each script as ``__main__`` without ``__file__``: a script that reads
+    ``__file__`` bare ends in a NameError there, and one that calls ``sys.exit`` ends the whole
+    documentation build (with status 0, silently, when the script succeeded). Every script
+    ends through ``_common.exit_with`` and reads its own path with ``globals().get``; and every
+    script that needs a run folder makes the coarse one with ``--quick`` when the default is
+    missing (``_common.quick_run``), so that a fresh clone's ``make docs`` draws every still."""
+    import re
+
+    bad = {}
+    for f in sorted((ROOT / "gallery").glob("*.py")):
+        if f.name.startswith("_"):
+            continue
+        text = f.read_text()
+        code = "\n".join(line.split("#")[0] for line in text.splitlines()).replace('globals().get("__file__"', "")
+        why = []
+        if re.search(r"\b__file__\b", code):
+            why.append("reads __file__")
+        if re.search(r"^\s*(sys\.exit\(|raise SystemExit\()", text, re.M):
+            why.append("calls sys.exit")
+        if "exit_with(" not in text:
+            why.append("does not end through exit_with")
+        if "common.run_folder(" in text and "quick_case=" not in text and "maker=" not in text:
+            why.append("has no run for --quick")
+        if why:
+            bad[f.name] = why
+    assert not bad, bad
