@@ -77,8 +77,7 @@ H_FALL = 0.3
 # other than ``quick``); a missing one is run only when ``--run`` asks for it.
 
 #: ``--quick``: the coarse falling water of the test suite, 1 s, and the values it runs
-QUICK_SETS = ["preset=quick", "d=0.02", "tank_length=0.3", "tank_depth=0.3", "fall_height=0.55",
-              "level0=1.2", "dt_max=1e-3", "t_end=1.0", "breakup_t0=0.6"]
+QUICK_SETS = [s for s in common.QUICK_RUNS["falling_water"] if not s.startswith("output_dt=")]
 QUICK_TU = (0.015, 0.08)
 QUICK_SEEDS = (0,)
 

@@ -51,9 +51,9 @@ def render(source, frame="last", *, backend: str = "raster", out=None, width: in
     import tempfile
 
     from .backends import get_backend
-    from .backends.common import check_output, read_png
+    from .backends.common import RenderSettings, check_output, read_png
 
-    s = _settings(width, height, quality)
+    s = RenderSettings(width, height, quality)
     options.setdefault("aspect", s.aspect)
     mod = get_backend(backend)
     if out is not None:
@@ -71,11 +71,6 @@ def render(source, frame="last", *, backend: str = "raster", out=None, width: in
         return read_png(png)
 
 
-def _settings(width, height, quality):
-    from .backends.common import DEFAULT_HEIGHT, DEFAULT_WIDTH, RenderSettings
-
-    return RenderSettings(width or DEFAULT_WIDTH, height or DEFAULT_HEIGHT, quality)
-
 
 def plotter(source, frame="last", *, width: int | None = None, height: int | None = None, quality: str = "draft",
             off_screen: bool | None = None, look: str = "default", **options: Any):
@@ -86,8 +81,9 @@ def plotter(source, frame="last", *, width: int | None = None, height: int | Non
     meshes, move the camera). ``off_screen`` defaults to pyvista's own setting.
     """
     from .backends import raster
+    from .backends.common import RenderSettings
 
-    s = _settings(width, height, quality)
+    s = RenderSettings(width, height, quality)
     options.setdefault("aspect", s.aspect)
     sc = scene(source, frame, look=look, **options)
     pv = raster._pv()

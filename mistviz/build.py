@@ -394,7 +394,7 @@ class LayerInputs:
             # the air taken in where the jet plunges into the pool, from all the water's flow
             # (the jet's particles, left to the sheet below, included)
             c_imp = gww.impact_void_fraction(wpos, wvel, d, self.pool)
-        shprm, ext = self.sheet if self.nappe is not None else (None, None)
+        shprm, ext = self.sheet
         if ext is not None:
             from .geometry import sheet as gsheet
 
@@ -522,7 +522,7 @@ def surface_layer(li: LayerInputs) -> tuple:
 
     if not li.water.any():
         return ()
-    shprm, ext = li.sheet if li.nappe is not None else (None, None)
+    shprm, ext = li.sheet
     if ext is not None:
         li.note("surface", ext.note())
     else:
@@ -548,7 +548,7 @@ def whitewater_layer(li: LayerInputs) -> tuple:
         return ()
     sp, d = li.spanned, li.d
     wp, wb = gww.whitewater_points(sp["P"], sp["c3"], d)
-    shprm, ext = li.sheet if li.nappe is not None else (None, None)
+    shprm, ext = li.sheet
     if ext is not None:
         from .geometry import sheet as gsheet
 
@@ -614,7 +614,7 @@ def mist_layer(li: LayerInputs) -> tuple:
     cfg, d, water_pos = li.cfg, li.d, li.pos[li.water]
     c = _cloud_inputs(li)
     # the sheet is known only where the surface or the white water draws it
-    ext = li.sheet[1] if li.computed("sheet") and li.nappe is not None else None
+    ext = li.sheet[1] if li.computed("sheet") else None
     if ext is not None and len(c["pos"]):
         from .geometry import sheet as gsheet
 

@@ -115,12 +115,8 @@ def view_camera(view: str, data, bodies, ground_y, fluid_lo, fluid_hi, lo, hi, *
     if ground_y is not None:
         lo[1] = min(lo[1], ground_y)
     if view == "jet":
-        fluid = data["kind"] == FLUID
-        speed = np.hypot(*data["vel"][fluid].T) if fluid.any() else np.zeros(0)
-        top = np.percentile(speed, JET_PERCENTILE) if len(speed) else 0.0
-        fast = speed > JET_SPEED_FRACTION * top
-        if np.count_nonzero(fast) >= 10 and top > 0:
-            xy = data["pos"][fluid][fast]
+        xy = _fast_fluid(data)
+        if xy is not None:
             jlo, jhi = xy.min(axis=0) - data["d"], xy.max(axis=0) + data["d"]
             pts = [xy]
             for ext, _ in bodies:
@@ -145,17 +141,23 @@ def view_camera(view: str, data, bodies, ground_y, fluid_lo, fluid_hi, lo, hi, *
     return default_camera(lo, hi, aspect=aspect)
 
 
-def jet_box(data):
-    """(lo, hi) 2D box of the fluid faster than ``JET_SPEED_FRACTION`` of the ``JET_PERCENTILE``-th
-    percentile of its speed (the falling water), or None when fewer than ten particles are."""
+def _fast_fluid(data):
+    """(M, 2) positions of the fluid faster than ``JET_SPEED_FRACTION`` of the
+    ``JET_PERCENTILE``-th percentile of its speed (the falling water), or None when fewer than
+    ten particles are."""
     fluid = data["kind"] == FLUID
     speed = np.hypot(*data["vel"][fluid].T) if fluid.any() else np.zeros(0)
     top = np.percentile(speed, JET_PERCENTILE) if len(speed) else 0.0
     fast = speed > JET_SPEED_FRACTION * top
     if np.count_nonzero(fast) < 10 or not top > 0:
         return None
-    xy = data["pos"][fluid][fast]
-    return xy.min(axis=0) - data["d"], xy.max(axis=0) + data["d"]
+    return data["pos"][fluid][fast]
+
+
+def jet_box(data):
+    """(lo, hi) 2D box of the fast fluid (:func:`_fast_fluid`, the falling water), or None."""
+    xy = _fast_fluid(data)
+    return None if xy is None else (xy.min(axis=0) - data["d"], xy.max(axis=0) + data["d"])
 
 
 def fit_camera(position, lo, hi, *, aspect: float, margin: float = 1.1, min_angle: float = 20.0,

@@ -174,6 +174,7 @@ reader never sees a half-written file and a killed run leaves only whole ones.
 from __future__ import annotations
 
 import errno
+import functools
 import hashlib
 import json
 import math
@@ -1270,12 +1271,10 @@ class RunFolder:
     def __repr__(self) -> str:
         return f"RunFolder({str(self.path)!r})"
 
-    @property
+    @functools.cached_property
     def frames(self) -> list[Path]:
         """The snapshot files in frame order (:func:`list_frames`); none is an empty list."""
-        if "_frames" not in self.__dict__:
-            self._frames = list_frames(self.path)
-        return self._frames
+        return list_frames(self.path)
 
     def require_frames(self) -> list[Path]:
         """:attr:`frames`, or the one sentence that the folder holds none."""

@@ -21,6 +21,7 @@ from __future__ import annotations
 import os
 import shutil
 import string
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -265,7 +266,7 @@ def edited_documents(draw, text: str, loads):
 
 
 @FEWER
-@given(edited_documents(GEOMETRY.read_text(), __import__("tomllib").loads))
+@given(edited_documents(GEOMETRY.read_text(), tomllib.loads))
 def test_edited_geometry_files_keep_the_contract(tmp_path_factory, capsys, doc):
     """A shipped geometry file with values replaced, deleted or added anywhere (numbers of every
     size, NaN, text, lists of the wrong length or depth, tables): the scene's run refuses it in

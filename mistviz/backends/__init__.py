@@ -97,9 +97,9 @@ def render(scene, out_png: str | Path, backend: str = "raster", *, width: int | 
     -------
     Path of the image written.
     """
-    from .common import DEFAULT_HEIGHT, DEFAULT_WIDTH, RenderSettings, check_output
+    from .common import RenderSettings, check_output
 
     mod = get_backend(backend)
-    settings = RenderSettings(width or DEFAULT_WIDTH, height or DEFAULT_HEIGHT, quality)
+    settings = RenderSettings(width, height, quality)
     check_output(out_png)
     return mod.render(scene, out_png, **settings.kw(), **options)

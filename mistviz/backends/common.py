@@ -74,15 +74,17 @@ def grass_image(bg) -> np.ndarray:
 @dataclass(frozen=True)
 class RenderSettings:
     """The image a backend makes: its size (pixels) and quality (:data:`QUALITIES`), checked
-    when made: a bad value is a :class:`UserError` naming it, before any scene is built."""
+    when made: a bad value is a :class:`UserError` naming it, before any scene is built. A width
+    or height of None is the default's."""
 
-    width: int = DEFAULT_WIDTH
-    height: int = DEFAULT_HEIGHT
+    width: int | None = DEFAULT_WIDTH
+    height: int | None = DEFAULT_HEIGHT
     quality: str = "draft"
 
     def __post_init__(self):
         check_quality(self.quality)
-        w, h = check_size(self.width, self.height)
+        w, h = check_size(DEFAULT_WIDTH if self.width is None else self.width,
+                          DEFAULT_HEIGHT if self.height is None else self.height)
         object.__setattr__(self, "width", w)
         object.__setattr__(self, "height", h)
 
